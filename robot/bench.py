@@ -1,0 +1,156 @@
+"""`dolly bench env`: env steps per second and rendering frames per second.
+
+Each figure is printed next to gymnasium's `Pendulum-v1` steps per second measured
+right before it in the same process, so that runs on a busy, shared machine can be
+compared by their ratio. The process pins itself to one core.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from robot import ENV_IDS
+from robot.dynamics import DYNAMICS_NAMES
+from robot.envs.dolly_in import DollyInEnv
+from robot.framing import SENSOR_NAMES
+
+GOALS_STEPS_PER_S = {("kinematic", "analytic"): 10_000, ("bullet", "analytic"): 2_000}
+RENDER_SIZES = ((120, 80), (320, 240))
+
+
+def _pin_to_one_core() -> int | None:
+    """Run on one core, as the goals ask; returns the core, or None where unsupported."""
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    core = min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {core})
+    return core
+
+
+def _rate(step: Callable[[], None], min_steps: int, min_seconds: float) -> float:
+    """Calls per second of `step`, over at least `min_steps` calls and `min_seconds`."""
+    for _ in range(min(20, min_steps)):  # warm up caches and lazy initialisation
+        step()
+    count, start = 0, time.perf_counter()
+    while True:
+        step()
+        count += 1
+        elapsed = time.perf_counter() - start
+        if count >= min_steps and elapsed >= min_seconds:
+            return count / elapsed
+
+
+def _env_stepper(env: gym.Env, seed: int) -> Callable[[], None]:
+    rng = np.random.default_rng(seed)
+    shape = env.action_space.shape or ()
+    actions = rng.uniform(-1, 1, size=(4096, *shape)).astype(np.float32)
+    env.reset(seed=seed)
+    index = 0
+
+    def step() -> None:
+        nonlocal index
+        _, _, terminated, truncated, _ = env.step(actions[index % len(actions)])
+        index += 1
+        if terminated or truncated:
+            env.reset()
+
+    return step
+
+
+def pendulum_rate(seconds: float) -> float:
+    env = gym.make("Pendulum-v1")
+    try:
+        return _rate(_env_stepper(env, 0), 2000, seconds)
+    finally:
+        env.close()
+
+
+def bench_env(task: str = "base", seconds: float = 2.0, seed: int = 0) -> dict[str, Any]:
+    """Measure every dynamics x sensor pair and both render sizes; returns the report."""
+    core = _pin_to_one_core()
+    try:
+        import cv2
+
+        cv2.setNumThreads(1)
+    except ImportError:  # pragma: no cover - opencv is a dependency
+        pass
+    report: dict[str, Any] = {
+        "task": task,
+        "core": core,
+        "machine": {
+            "python": platform.python_version(),
+            "processor": platform.processor() or platform.machine(),
+        },
+        "env_steps": [],
+        "render": [],
+    }
+    for dynamics in DYNAMICS_NAMES:
+        for sensor in SENSOR_NAMES:
+            baseline = pendulum_rate(seconds / 2)
+            env = gym.make(ENV_IDS[task], dynamics=dynamics, sensor=sensor)
+            image_sensor = sensor != "analytic"
+            rate = _rate(_env_stepper(env, seed), 100 if image_sensor else 2000, seconds)
+            env.close()
+            goal = GOALS_STEPS_PER_S.get((dynamics, sensor))
+            report["env_steps"].append(
+                {
+                    "dynamics": dynamics,
+                    "sensor": sensor,
+                    "steps_per_s": round(rate, 1),
+                    "pendulum_steps_per_s": round(baseline, 1),
+                    "ratio_to_pendulum": round(rate / baseline, 4),
+                    "goal_steps_per_s": goal,
+                    "goal_met": None if goal is None else rate >= goal,
+                }
+            )
+    env = gym.make(ENV_IDS[task])
+    env.reset(seed=seed)
+    unwrapped = env.unwrapped
+    assert isinstance(unwrapped, DollyInEnv)
+    for width, height in RENDER_SIZES:
+        baseline = pendulum_rate(seconds / 2)
+
+        def render(width: int = width, height: int = height) -> None:
+            unwrapped.render_camera(width, overlay=True, height_px=height)
+
+        fps = _rate(render, 30, seconds)
+        report["render"].append(
+            {
+                "width": width,
+                "height": height,
+                "frames_per_s": round(fps, 1),
+                "pendulum_steps_per_s": round(baseline, 1),
+                "ratio_to_pendulum": round(fps / baseline, 5),
+            }
+        )
+    env.close()
+    return report
+
+
+def format_report(report: dict[str, Any]) -> str:
+    lines = [f"env steps per second ({report['task']} task, one core)"]
+    lines.append(f"{'dynamics':<10} {'sensor':<13} {'steps/s':>9} {'Pendulum':>9} {'ratio':>7}  goal")
+    for row in report["env_steps"]:
+        goal = (
+            ""
+            if row["goal_steps_per_s"] is None
+            else (f">= {row['goal_steps_per_s']}: {'met' if row['goal_met'] else 'NOT met'}")
+        )
+        lines.append(
+            f"{row['dynamics']:<10} {row['sensor']:<13} {row['steps_per_s']:>9.0f} "
+            f"{row['pendulum_steps_per_s']:>9.0f} {row['ratio_to_pendulum']:>7.3f}  {goal}"
+        )
+    lines.append("rendering (camera view with overlay)")
+    for row in report["render"]:
+        lines.append(
+            f"{row['width']:>4} x {row['height']:<4} {row['frames_per_s']:>8.1f} frames/s "
+            f"(Pendulum {row['pendulum_steps_per_s']:.0f} steps/s)"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,1 @@
+"""Learning: the job runner, GAIL / PPO / BC / TD3, evaluation, ONNX export, experiments."""
