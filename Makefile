@@ -1,7 +1,7 @@
 # Dolly Studio. `make run` and `make test` work on a fresh machine: they create (or
 # reuse) .venv and install what is missing. The stamp file makes a second run start
 # in seconds: pip only runs again when pyproject.toml changes.
-PYTHON ?= python3.11
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed

@@ -25,9 +25,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from robot.config import TaskConfig
 from robot.spaces import ACTION_FIELDS, OBSERVATION_FIELDS, validate_task
 
-CONTROL_DT_S = 1.0 / 30.0
+CONTROL_DT_S = TaskConfig().control_dt_s
+"""The expert acts once per control step of the task (30 Hz)."""
 
 
 @dataclass(frozen=True)
@@ -183,7 +185,7 @@ class ScriptedExpert:
         return actions, (history, errors, noise, sticks, speed)
 
     def _initial_state(self, obs: np.ndarray) -> ExpertState:
-        n = obs.shape[0]
+        n = int(obs.shape[0])
         history = np.repeat(obs[:, None, :], self.delay_steps + 1, axis=1)
         errors = obs[:, [self._idx["x_error"], self._idx["y_error"]]].copy()
         noise = np.zeros((n, self.action_size))
@@ -191,7 +193,7 @@ class ScriptedExpert:
             noise = self.operator.noise_std * self.rng.standard_normal((n, self.action_size))
         sticks = np.zeros((n, self.action_size))
         jitter = self.operator.approach_speed_jitter
-        speed = self.operator.approach_speed * (1 + jitter * (2 * self.rng.random(n) - 1))
+        speed = (1 + jitter * (2 * self.rng.random(n) - 1)) * self.operator.approach_speed
         return history, errors, noise, sticks, speed
 
     # -- single-env convenience --------------------------------------------------------
