@@ -12,6 +12,7 @@ once (the return is linear in them).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict
 
 from robot.config import RewardCoefficients
@@ -74,7 +75,7 @@ def weighted_terms(features: dict[str, float], weights: dict[str, float]) -> dic
     return {name: weights[name] * value for name, value in features.items()}
 
 
-def coefficients_from(value: RewardCoefficients | dict[str, float] | None) -> RewardCoefficients:
+def coefficients_from(value: RewardCoefficients | Mapping[str, float] | None) -> RewardCoefficients:
     """Accept coefficients as the dataclass, a (partial) dict of its fields, or None."""
     if value is None:
         return RewardCoefficients()

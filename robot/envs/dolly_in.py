@@ -11,13 +11,14 @@ failure when the subject is out of frame for over a second, the robot comes with
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from robot.camera import CameraPose, PinholeCamera
-from robot.config import TaskConfig
+from robot.config import RewardCoefficients, TaskConfig
 from robot.dynamics import DriveCommand, Dynamics, make_dynamics
 from robot.framing import NOT_VISIBLE, AnalyticFraming, Framing, make_framing_sensor
 from robot.overlay import draw_framing_overlay
@@ -26,7 +27,6 @@ from robot.spaces import ACTION_FIELDS, action_space, observation_bounds, observ
 from robot.starts import StartPose, sample_start, validate_start_spec
 from robot.world import Lighting, World
 
-OUTCOMES = ("success", "subject_lost", "too_close", "left_arena", "timeout")
 FAILURES = frozenset({"subject_lost", "too_close", "left_arena"})
 _MAX_START_DRAWS = 50
 
@@ -56,7 +56,7 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         dynamics: str = "kinematic",
         sensor: str = "analytic",
         start: str = "random",
-        reward: Any = None,
+        reward: RewardCoefficients | Mapping[str, float] | None = None,
         max_steps: int | None = None,
         render_mode: str | None = None,
         vary_lighting: bool = True,
