@@ -16,6 +16,7 @@ import numpy as np
 
 from robot.config import FramingTargets
 from robot.envs.dolly_in import DollyInEnv
+from robot.metrics import mean_squared_jerk
 
 PolicyCallable = Callable[[np.ndarray, Any, Any], tuple[np.ndarray, Any]]
 """imitation's policy callable: (observations, state, episode_starts) -> (actions, state)."""
@@ -54,14 +55,6 @@ class EpisodeTrace:
     rewards: list[float] = field(default_factory=list)
     infos: list[dict[str, Any]] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
-
-
-def mean_squared_jerk(actions: np.ndarray, dt_s: float) -> float:
-    """Mean squared third difference of each action field, divided by dt^3, averaged."""
-    if actions.shape[0] < 4:
-        return 0.0
-    jerk = np.diff(actions, n=3, axis=0) / dt_s**3
-    return float(np.mean(jerk**2))
 
 
 def score_episode(

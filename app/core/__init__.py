@@ -1,0 +1,1 @@
+"""Settings and the database: what every part of the studio shares."""

@@ -1,0 +1,75 @@
+"""Service settings: one pydantic-settings `Settings`, overridable by environment.
+
+Every variable is `DOLLY_<NAME>`: `DOLLY_DATA_DIR`, `DOLLY_DATABASE_URL`,
+`DOLLY_HOST`, `DOLLY_PORT`, `DOLLY_SECRET_KEY`, `DOLLY_MAX_UPLOAD_MB`. A `.env` file in
+the working directory is read too.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DEFAULT_SECRET_KEY = "change-this-secret"
+"""The shipped secret: fine on loopback, refused anywhere else."""
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="DOLLY_", env_file=".env", extra="ignore")
+
+    data_dir: Path = Path("data")
+    """Where the database (by default), demo files and artifacts live."""
+    database_url: str | None = None
+    """SQLAlchemy URL; defaults to SQLite at `<data_dir>/studio.db`."""
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=1, le=65535)
+    secret_key: str = DEFAULT_SECRET_KEY
+    """Signs tokens; must be changed before the server binds beyond loopback."""
+    max_upload_mb: float = Field(default=200.0, gt=0)
+    """Largest accepted upload (dataset imports), in megabytes."""
+    recorder_flush_steps: int = Field(default=30, ge=1)
+    """A recording in progress is written to disk every this many steps (1 s at 30 Hz)."""
+
+    @model_validator(mode="after")
+    def _default_database(self) -> Settings:
+        if self.database_url is None:
+            self.database_url = f"sqlite:///{(self.data_dir / 'studio.db').as_posix()}"
+        return self
+
+    @property
+    def demos_dir(self) -> Path:
+        return self.data_dir / "demos"
+
+    @property
+    def exports_dir(self) -> Path:
+        return self.data_dir / "exports"
+
+    @property
+    def max_upload_bytes(self) -> int:
+        return int(self.max_upload_mb * 1024 * 1024)
+
+    def check_safe_to_serve(self) -> None:
+        """Refuse to bind beyond loopback while the secret is the shipped default."""
+        if not is_loopback(self.host) and self.secret_key == DEFAULT_SECRET_KEY:
+            raise ValueError(
+                f"refusing to serve on {self.host}: set DOLLY_SECRET_KEY to a secret of your own "
+                "before binding beyond loopback"
+            )
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

@@ -1,0 +1,173 @@
+"""Demo files: one NumPy `.npz` archive per demonstration, written atomically.
+
+The content is imitation's `TrajectoryWithRew` (obs T+1, acts T, rews T, infos T,
+terminal) plus what the studio knows of the take: a timestamp per observation and the
+operator's raw input per step. The format (`docs/data.md`):
+
+| key | dtype, shape | meaning |
+| --- | --- | --- |
+| `obs` | float32 (T+1, obs_dim) | observations, the first one after reset |
+| `acts` | float32 (T, act_dim) | actions sent to the env |
+| `rews` | float64 (T,) | handcrafted reward of each step |
+| `terminal` | bool () | the episode ended (success or failure), not cut short |
+| `timestamps` | float64 (T+1,) | seconds since the take began, one per observation |
+| `operator_input` | float32 (T, K) | raw controls per step (sticks, buttons; K may be 0) |
+| `infos` | uint8 (bytes) | UTF-8 JSON list of T info dicts |
+| `meta` | uint8 (bytes) | UTF-8 JSON object: format version, task, start, operator, input fields |
+
+Loaded with `allow_pickle=False`: nothing in a demo file can run code. Files are
+written to a temporary name in the same folder, fsynced, renamed over the target and
+the folder fsynced, so a crash leaves either the old file or the new one, never half.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT_VERSION = 1
+ARRAY_KEYS = ("obs", "acts", "rews", "terminal", "timestamps", "operator_input")
+
+
+class DemoFileError(ValueError):
+    """A demo file (or upload) that is not a valid demonstration."""
+
+
+@dataclass
+class Demonstration:
+    """One take, as imitation's TrajectoryWithRew plus timestamps and raw operator input."""
+
+    obs: np.ndarray
+    acts: np.ndarray
+    rews: np.ndarray
+    infos: list[dict[str, Any]]
+    terminal: bool
+    timestamps: np.ndarray
+    operator_input: np.ndarray
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.obs = np.asarray(self.obs, dtype=np.float32)
+        self.acts = np.asarray(self.acts, dtype=np.float32)
+        self.rews = np.asarray(self.rews, dtype=np.float64)
+        self.timestamps = np.asarray(self.timestamps, dtype=np.float64)
+        self.operator_input = np.asarray(self.operator_input, dtype=np.float32)
+        if self.operator_input.ndim == 1 and self.operator_input.size == 0:
+            self.operator_input = self.operator_input.reshape(len(self.acts), 0)
+        steps = len(self.acts)
+        if self.obs.ndim != 2 or self.acts.ndim != 2:
+            raise DemoFileError("obs and acts must be 2-D arrays (steps, fields)")
+        if self.obs.shape[0] != steps + 1:
+            raise DemoFileError(f"obs must have one row more than acts: {self.obs.shape[0]} vs {steps}")
+        if self.rews.shape != (steps,):
+            raise DemoFileError(f"rews must have shape ({steps},), got {self.rews.shape}")
+        if len(self.infos) != steps:
+            raise DemoFileError(f"infos must have {steps} entries, got {len(self.infos)}")
+        if self.timestamps.shape != (steps + 1,):
+            raise DemoFileError(f"timestamps must have shape ({steps + 1},), got {self.timestamps.shape}")
+        if self.operator_input.ndim != 2 or self.operator_input.shape[0] != steps:
+            raise DemoFileError(f"operator_input must have {steps} rows, got {self.operator_input.shape}")
+
+    def __len__(self) -> int:
+        return len(self.acts)
+
+    def to_imitation(self) -> Any:
+        """imitation's `TrajectoryWithRew` (imports imitation, and so torch, on first use)."""
+        from imitation.data.types import TrajectoryWithRew
+
+        return TrajectoryWithRew(
+            obs=self.obs, acts=self.acts, infos=np.array(self.infos, dtype=object), terminal=self.terminal,
+            rews=self.rews.astype(np.float32),
+        )  # fmt: skip
+
+
+def _json_bytes(value: Any) -> np.ndarray:
+    return np.frombuffer(json.dumps(value, separators=(",", ":"), allow_nan=False).encode(), dtype=np.uint8)
+
+
+def encode(demo: Demonstration) -> bytes:
+    """The demo's file content (an uncompressed-arrays, deflated-zip .npz)."""
+    meta = {"format_version": FORMAT_VERSION, **demo.meta}
+    buffer = io.BytesIO()
+    np.savez_compressed(
+        buffer,
+        obs=demo.obs,
+        acts=demo.acts,
+        rews=demo.rews,
+        terminal=np.array(bool(demo.terminal)),
+        timestamps=demo.timestamps,
+        operator_input=demo.operator_input,
+        infos=_json_bytes(demo.infos),
+        meta=_json_bytes(meta),
+    )
+    return buffer.getvalue()
+
+
+def decode(content: bytes) -> Demonstration:
+    """Parse demo file content; anything malformed raises DemoFileError."""
+    try:
+        with np.load(io.BytesIO(content), allow_pickle=False) as archive:
+            missing = {*ARRAY_KEYS, "infos", "meta"} - set(archive.files)
+            if missing:
+                raise DemoFileError(f"demo file lacks {sorted(missing)}")
+            arrays = {key: archive[key] for key in ARRAY_KEYS}
+            infos = json.loads(archive["infos"].tobytes().decode())
+            meta = json.loads(archive["meta"].tobytes().decode())
+    except DemoFileError:
+        raise
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, UnicodeDecodeError) as error:
+        raise DemoFileError(f"not a demo file: {error}") from error
+    if not isinstance(infos, list) or not isinstance(meta, dict):
+        raise DemoFileError("demo file infos must be a list and meta an object")
+    return Demonstration(
+        obs=arrays["obs"],
+        acts=arrays["acts"],
+        rews=arrays["rews"],
+        infos=infos,
+        terminal=bool(arrays["terminal"]),
+        timestamps=arrays["timestamps"],
+        operator_input=arrays["operator_input"],
+        meta=meta,
+    )
+
+
+def sha256_of(content: bytes) -> str:
+    return hashlib.sha256(content).hexdigest()
+
+
+def write_atomically(path: Path, content: bytes) -> None:
+    """Write `content` to `path` so that a crash leaves the old file or the new one."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as handle:
+        handle.write(content)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+    directory = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(directory)
+    finally:
+        os.close(directory)
+
+
+def save(path: Path, demo: Demonstration) -> tuple[str, int]:
+    """Write the demo to `path` atomically; returns its sha256 and size in bytes."""
+    content = encode(demo)
+    write_atomically(path, content)
+    return sha256_of(content), len(content)
+
+
+def load(path: Path, expected_sha256: str | None = None) -> Demonstration:
+    content = path.read_bytes()
+    if expected_sha256 is not None and sha256_of(content) != expected_sha256:
+        raise DemoFileError(f"{path.name} does not match its recorded sha256: the file was changed")
+    return decode(content)

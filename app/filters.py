@@ -1,0 +1,127 @@
+"""The demo filter: one definition for `GET /api/demos`, dataset filters and the CLI."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from enum import StrEnum
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from sqlalchemy import ColumnElement, and_, func, or_, select
+from sqlmodel import col
+
+from app.models import Demo, DemoTagLink, Tag
+
+SORT_FIELDS = (
+    "created_at",
+    "id",
+    "rating",
+    "length",
+    "duration_s",
+    "final_area_error",
+    "final_x_error",
+    "final_y_error",
+    "path_length_m",
+    "jerk",
+)
+"""Sortable fields; prefix with '-' for descending (`-created_at` is the default)."""
+
+
+class TagMode(StrEnum):
+    any = "any"
+    all = "all"
+
+
+class DemoFilter(BaseModel):
+    """Which demos: every field narrows the selection; None means 'any'."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    task: str | None = Field(default=None, pattern="^(base|full)$")
+    tag: list[str] = Field(default_factory=list, description="repeatable")
+    tag_mode: TagMode = TagMode.any
+    start: str | None = None
+    operator: str | None = None
+    rating_min: int | None = Field(default=None, ge=1, le=5)
+    rating_max: int | None = Field(default=None, ge=1, le=5)
+    success: bool | None = None
+    outlier: bool | None = None
+    excluded: bool | None = None
+    status: str | None = Field(default=None, pattern="^(recording|incomplete|saved)$")
+    source: str | None = None
+    created_after: datetime | None = None
+    created_before: datetime | None = None
+    q: str | None = Field(default=None, max_length=200, description="text in the notes")
+    trash: bool = Field(default=False, description="list the trash instead of the library")
+
+    @field_validator("created_after", "created_before")
+    @classmethod
+    def _as_utc(cls, value: datetime | None) -> datetime | None:
+        """Times without a zone are taken as UTC, the zone everything is stored in."""
+        if value is not None and value.tzinfo is None:
+            return value.replace(tzinfo=UTC)
+        return value
+
+    @model_validator(mode="after")
+    def _ranges(self) -> DemoFilter:
+        if self.rating_min and self.rating_max and self.rating_min > self.rating_max:
+            raise ValueError("rating_min must not exceed rating_max")
+        if self.created_after and self.created_before and self.created_after > self.created_before:
+            raise ValueError("created_after must not be later than created_before")
+        return self
+
+    def conditions(self) -> list[ColumnElement[bool]]:
+        """SQL conditions on `Demo` for this filter."""
+        where: list[ColumnElement[bool]] = [
+            col(Demo.deleted_at).is_not(None) if self.trash else col(Demo.deleted_at).is_(None)
+        ]
+        equal: dict[str, Any] = {
+            "task": self.task,
+            "start": self.start,
+            "operator": self.operator,
+            "success": self.success,
+            "outlier": self.outlier,
+            "excluded": self.excluded,
+            "status": self.status,
+            "source": self.source,
+        }
+        for name, value in equal.items():
+            if value is not None:
+                where.append(getattr(Demo, name) == value)
+        if self.rating_min is not None:
+            where.append(col(Demo.rating) >= self.rating_min)
+        if self.rating_max is not None:
+            where.append(col(Demo.rating) <= self.rating_max)
+        if self.created_after is not None:
+            where.append(col(Demo.created_at) >= self.created_after)
+        if self.created_before is not None:
+            where.append(col(Demo.created_at) <= self.created_before)
+        if self.q:
+            where.append(func.lower(col(Demo.notes)).contains(self.q.lower(), autoescape=True))
+        if self.tag:
+            tagged = (
+                select(DemoTagLink.demo_id)
+                .join(Tag, col(Tag.id) == col(DemoTagLink.tag_id))
+                .where(col(Tag.name).in_(self.tag))
+                .group_by(col(DemoTagLink.demo_id))
+            )
+            if self.tag_mode == TagMode.all:
+                tagged = tagged.having(func.count(func.distinct(col(Tag.name))) == len(set(self.tag)))
+            where.append(col(Demo.id).in_(tagged))
+        return where
+
+
+def order_by(sort: str) -> list[Any]:
+    """ORDER BY clauses for a sort spec like `-created_at`; ties broken by id."""
+    descending = sort.startswith("-")
+    name = sort.lstrip("-")
+    if name not in SORT_FIELDS:
+        raise ValueError(f"cannot sort by {name!r}; choose one of {', '.join(SORT_FIELDS)}")
+    column = col(getattr(Demo, name))
+    primary = column.desc().nulls_last() if descending else column.asc().nulls_last()
+    tie = col(Demo.id).desc() if descending else col(Demo.id).asc()
+    return [primary, tie] if name != "id" else [primary]
+
+
+def combine(conditions: list[ColumnElement[bool]]) -> ColumnElement[bool]:
+    return and_(*conditions) if conditions else or_(True)

@@ -1,0 +1,372 @@
+"""The demo library: demo rows and files kept together, and everything done to them.
+
+Invariants a user relies on:
+- a saved demo's file is written (atomically) before its row says `saved`, and the row
+  holds the file's sha256;
+- a demo in the trash can be restored; only an explicit purge deletes, and never a demo
+  that a dataset version contains;
+- a recording in progress has a row (`recording`) and a partial file flushed every
+  second; if its process dies, `recover_interrupted` turns it into `incomplete`, which
+  the user can keep or discard.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+from sqlalchemy import func, update
+from sqlmodel import Session, col, select
+
+from app import demo_files
+from app.core.db import Database
+from app.demo_files import Demonstration
+from app.filters import DemoFilter, combine, order_by
+from app.models import (
+    Demo,
+    DemoPublic,
+    DemoSource,
+    DemoStatus,
+    DemoTagLink,
+    DemoUpdate,
+    DatasetVersion,
+    Tag,
+    utc_now,
+)
+from app.quality import OUTLIER_METRICS, compute_quality, outlier_reasons
+
+INTERRUPTED_TAG = "interrupted"
+"""Tag given to a kept incomplete recording."""
+
+
+class NotFoundError(LookupError):
+    """No such demo (or dataset): the API answers 404."""
+
+
+class ConflictError(RuntimeError):
+    """The request conflicts with the library's state: the API answers 409."""
+
+
+def public(demo: Demo) -> DemoPublic:
+    data = demo.model_dump(exclude={"file_path", "recorder_pid", "recorder_host"})
+    return DemoPublic(**data, tags=sorted(tag.name for tag in demo.tags))
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class DemoLibrary:
+    def __init__(self, db: Database) -> None:
+        self.db = db
+        self.data_dir = db.settings.data_dir
+        self.demos_dir = db.settings.demos_dir
+
+    # -- paths --------------------------------------------------------------------------
+    def _final_path(self, demo_id: int) -> Path:
+        return self.demos_dir / f"demo-{demo_id:06d}.npz"
+
+    def _partial_path(self, demo_id: int) -> Path:
+        return self.demos_dir / f"demo-{demo_id:06d}.partial.npz"
+
+    def file_of(self, demo: Demo) -> Path:
+        return self.data_dir / demo.file_path
+
+    # -- saving -------------------------------------------------------------------------
+    def add(
+        self,
+        demonstration: Demonstration,
+        task: str,
+        start: str = "random",
+        operator: str = "",
+        source: DemoSource = DemoSource.teleop,
+        tags: Sequence[str] = (),
+        rating: int | None = None,
+        notes: str = "",
+    ) -> Demo:
+        """Save a finished demonstration as a new demo (file first, then the row)."""
+        with self.db.session() as session:
+            demo = Demo(task=task, start=start, operator=operator, source=source.value,
+                        status=DemoStatus.recording.value, rating=rating, notes=notes)  # fmt: skip
+            session.add(demo)
+            session.commit()
+            assert demo.id is not None
+            demo_id = demo.id
+        return self._finalise(demo_id, demonstration, tags, rating, notes)
+
+    def begin_recording(self, task: str, start: str, operator: str, source: DemoSource) -> Demo:
+        with self.db.session() as session:
+            demo = Demo(
+                task=task, start=start, operator=operator, source=source.value,
+                status=DemoStatus.recording.value, recorder_pid=os.getpid(), recorder_host=socket.gethostname(),
+            )  # fmt: skip
+            session.add(demo)
+            session.commit()
+            assert demo.id is not None
+            demo.file_path = str(self._partial_path(demo.id).relative_to(self.data_dir))
+            session.add(demo)
+            session.commit()
+            session.refresh(demo)
+            return demo
+
+    def flush_recording(self, demo_id: int, demonstration: Demonstration) -> None:
+        """Persist a recording in progress (the partial file, then the row's length)."""
+        sha, size = demo_files.save(self._partial_path(demo_id), demonstration)
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            demo.length, demo.sha256, demo.size_bytes = len(demonstration), sha, size
+            demo.updated_at = utc_now()
+            session.add(demo)
+            session.commit()
+
+    def finish_recording(
+        self, demo_id: int, demonstration: Demonstration, tags: Sequence[str] = (),
+        rating: int | None = None, notes: str = "",
+    ) -> Demo:  # fmt: skip
+        return self._finalise(demo_id, demonstration, tags, rating, notes)
+
+    def _finalise(
+        self, demo_id: int, demonstration: Demonstration, tags: Sequence[str], rating: int | None, notes: str
+    ) -> Demo:
+        path = self._final_path(demo_id)
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            quality = compute_quality(demonstration, demo.task)
+            sha, size = demo_files.save(path, demonstration)
+            for name, value in quality.model_dump().items():
+                setattr(demo, name, value)
+            demo.file_path = str(path.relative_to(self.data_dir))
+            demo.sha256, demo.size_bytes = sha, size
+            demo.status = DemoStatus.saved.value
+            demo.rating = rating if rating is not None else demo.rating
+            demo.notes = notes or demo.notes
+            demo.recorder_pid = demo.recorder_host = None
+            demo.updated_at = utc_now()
+            self._set_tags(session, demo, [*(t.name for t in demo.tags), *tags])
+            session.add(demo)
+            session.commit()
+            task = demo.task
+        self._partial_path(demo_id).unlink(missing_ok=True)
+        self.refresh_outliers(task)
+        return self.get(demo_id)
+
+    def discard_recording(self, demo_id: int) -> None:
+        """Throw away a recording in progress or an incomplete one: row and partial file."""
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            if demo.status == DemoStatus.saved.value:
+                raise ConflictError(f"demo {demo_id} is saved; delete it to move it to the trash")
+            session.delete(demo)
+            session.commit()
+        self._partial_path(demo_id).unlink(missing_ok=True)
+
+    def recover_interrupted(self) -> list[int]:
+        """Mark recordings whose process is gone as incomplete; returns their ids."""
+        host = socket.gethostname()
+        recovered = []
+        with self.db.session() as session:
+            rows = session.exec(select(Demo).where(Demo.status == DemoStatus.recording.value)).all()
+            for demo in rows:
+                same_host = demo.recorder_host in (None, host)
+                if same_host and (demo.recorder_pid is None or not _process_alive(demo.recorder_pid)):
+                    demo.status = DemoStatus.incomplete.value
+                    demo.updated_at = utc_now()
+                    session.add(demo)
+                    assert demo.id is not None
+                    recovered.append(demo.id)
+            session.commit()
+        return recovered
+
+    def keep_incomplete(self, demo_id: int) -> Demo:
+        """Save what an interrupted recording flushed, tagged `interrupted`."""
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            if demo.status != DemoStatus.incomplete.value:
+                raise ConflictError(f"demo {demo_id} is {demo.status}, not incomplete")
+        partial = self._partial_path(demo_id)
+        if not partial.exists():
+            raise ConflictError(f"demo {demo_id} was interrupted before its first flush: nothing to keep")
+        demonstration = demo_files.load(partial)
+        return self._finalise(demo_id, demonstration, [INTERRUPTED_TAG], None, "")
+
+    # -- reading ------------------------------------------------------------------------
+    def _get(self, session: Session, demo_id: int) -> Demo:
+        demo = session.get(Demo, demo_id)
+        if demo is None:
+            raise NotFoundError(f"no demo {demo_id}")
+        return demo
+
+    def get(self, demo_id: int) -> Demo:
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            _ = demo.tags  # load while the session is open
+            return demo
+
+    def load(self, demo: Demo) -> Demonstration:
+        """The demo's recording, checked against its sha256."""
+        return demo_files.load(self.file_of(demo), expected_sha256=demo.sha256 or None)
+
+    def list(self, demo_filter: DemoFilter, sort: str = "-created_at", limit: int = 50,
+             offset: int = 0) -> tuple[list[Demo], int]:  # fmt: skip
+        where = combine(demo_filter.conditions())
+        with self.db.session() as session:
+            total = session.exec(select(func.count()).select_from(Demo).where(where)).one()
+            query = select(Demo).where(where).order_by(*order_by(sort)).offset(offset).limit(limit)
+            demos = list(session.exec(query).all())
+            self._load_tags(session, demos)
+            return demos, int(total)
+
+    def ids_matching(self, demo_filter: DemoFilter) -> list[int]:
+        with self.db.session() as session:
+            query = select(Demo.id).where(combine(demo_filter.conditions())).order_by(col(Demo.id))
+            return [int(i) for i in session.exec(query).all() if i is not None]
+
+    def _load_tags(self, session: Session, demos: list[Demo]) -> None:
+        """Fetch the tags of a page of demos in one query instead of one per demo."""
+        ids = [d.id for d in demos]
+        if not ids:
+            return
+        rows = session.exec(
+            select(DemoTagLink.demo_id, Tag).join(Tag, col(Tag.id) == col(DemoTagLink.tag_id))
+            .where(col(DemoTagLink.demo_id).in_(ids))
+        ).all()  # fmt: skip
+        by_demo: dict[int, list[Tag]] = {}
+        for demo_id, tag in rows:
+            by_demo.setdefault(demo_id, []).append(tag)
+        for demo in demos:
+            assert demo.id is not None
+            from sqlalchemy.orm.attributes import set_committed_value
+
+            set_committed_value(demo, "tags", by_demo.get(demo.id, []))
+
+    # -- curation -----------------------------------------------------------------------
+    def _set_tags(self, session: Session, demo: Demo, names: Iterable[str]) -> None:
+        wanted = list(dict.fromkeys(names))
+        existing = {t.name: t for t in session.exec(select(Tag).where(col(Tag.name).in_(wanted))).all()}
+        for name in wanted:
+            if name not in existing:
+                existing[name] = Tag(name=name)
+                session.add(existing[name])
+        demo.tags = [existing[name] for name in wanted]
+
+    def update(self, demo_id: int, changes: DemoUpdate) -> Demo:
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            if demo.deleted_at is not None:
+                raise ConflictError(f"demo {demo_id} is in the trash; restore it first")
+            fields = changes.model_dump(exclude_unset=True)
+            tags = fields.pop("tags", None)
+            for name, value in fields.items():
+                if name == "notes" and value is None:
+                    value = ""
+                setattr(demo, name, value)
+            if tags is not None:
+                self._set_tags(session, demo, tags)
+            demo.updated_at = utc_now()
+            session.add(demo)
+            session.commit()
+        return self.get(demo_id)
+
+    def bulk_tag(self, ids: Sequence[int], add: Sequence[str], remove: Sequence[str]) -> int:
+        with self.db.session() as session:
+            demos = self._existing(session, ids)
+            for demo in demos:
+                names = [t.name for t in demo.tags if t.name not in set(remove)]
+                self._set_tags(session, demo, [*names, *add])
+                demo.updated_at = utc_now()
+                session.add(demo)
+            session.commit()
+            return len(demos)
+
+    def bulk_exclude(self, ids: Sequence[int], excluded: bool) -> int:
+        with self.db.session() as session:
+            demos = self._existing(session, ids)
+            for demo in demos:
+                demo.excluded = excluded
+                demo.updated_at = utc_now()
+                session.add(demo)
+            session.commit()
+            return len(demos)
+
+    def _existing(self, session: Session, ids: Sequence[int]) -> list[Demo]:
+        """All the demos of `ids`, or NotFoundError naming the missing ones (nothing changes)."""
+        wanted = sorted(set(ids))
+        demos = list(session.exec(select(Demo).where(col(Demo.id).in_(wanted))).all())
+        missing = sorted(set(wanted) - {d.id for d in demos})
+        if missing:
+            raise NotFoundError(f"no demos {missing}")
+        return demos
+
+    def trash(self, demo_id: int) -> Demo:
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            if demo.status == DemoStatus.recording.value:
+                raise ConflictError(f"demo {demo_id} is being recorded")
+            if demo.deleted_at is None:
+                demo.deleted_at = utc_now()
+                session.add(demo)
+                session.commit()
+            task = demo.task
+        self.refresh_outliers(task)
+        return self.get(demo_id)
+
+    def restore(self, demo_id: int) -> Demo:
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            demo.deleted_at = None
+            session.add(demo)
+            session.commit()
+            task = demo.task
+        self.refresh_outliers(task)
+        return self.get(demo_id)
+
+    def purge(self, demo_id: int) -> None:
+        """Delete a trashed demo for good: its row, its tags' links and its file."""
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            if demo.deleted_at is None:
+                raise ConflictError(f"demo {demo_id} is not in the trash; delete it first")
+            for version in session.exec(select(DatasetVersion)).all():
+                if demo_id in version.demo_ids:
+                    raise ConflictError(
+                        f"demo {demo_id} is in dataset version {version.id}: "
+                        "purging it would change a frozen dataset"
+                    )
+            path = self.file_of(demo) if demo.file_path else None
+            session.delete(demo)
+            session.commit()
+        if path is not None:
+            path.unlink(missing_ok=True)
+        self._partial_path(demo_id).unlink(missing_ok=True)
+
+    # -- quality ------------------------------------------------------------------------
+    def refresh_outliers(self, task: str) -> None:
+        """Judge every saved, untrashed demo of `task` against the others.
+
+        Reads only the metric columns and writes only the rows whose verdict changed,
+        so saving stays fast with thousands of demos in the library.
+        """
+        metric_columns = [col(getattr(Demo, m)) for m in OUTLIER_METRICS]
+        with self.db.session() as session:
+            rows = session.exec(
+                select(col(Demo.id), col(Demo.outlier_reasons), *metric_columns).where(
+                    Demo.task == task, Demo.status == DemoStatus.saved.value, col(Demo.deleted_at).is_(None)
+                )
+            ).all()
+            columns = {m: [row[2 + i] for row in rows] for i, m in enumerate(OUTLIER_METRICS)}
+            changed = [
+                {"id": row[0], "outlier": bool(reasons), "outlier_reasons": reasons}
+                for row, reasons in zip(rows, outlier_reasons(columns), strict=True)
+                if list(row[1] or []) != reasons
+            ]
+            if changed:
+                session.execute(update(Demo), changed)
+                session.commit()

@@ -1,0 +1,224 @@
+"""The studio's tables and API models, in SQLModel sets as the FastAPI template has them.
+
+Times are timezone-aware UTC. The schema itself is owned by the Alembic
+migrations in `app/migrations`; a test checks that these models and the migrated
+database agree.
+"""
+
+from datetime import UTC, datetime
+from enum import StrEnum
+from typing import Any
+
+from pydantic import field_validator
+from sqlalchemy import JSON, Column, UniqueConstraint
+from sqlmodel import Field, Relationship, SQLModel
+
+TAG_MAX_LENGTH = 64
+NOTES_MAX_LENGTH = 10_000
+
+
+def utc_now() -> datetime:
+    return datetime.now(UTC)
+
+
+class DemoStatus(StrEnum):
+    recording = "recording"
+    """Being recorded now; flushed to its partial file every second."""
+    incomplete = "incomplete"
+    """Its recorder died mid-take; the partial recording can be kept or discarded."""
+    saved = "saved"
+
+
+class DemoSource(StrEnum):
+    teleop = "teleop"
+    synthetic = "synthetic"
+    imported = "imported"
+
+
+class DemoTagLink(SQLModel, table=True):
+    __tablename__ = "demo_tags"
+
+    demo_id: int = Field(foreign_key="demos.id", primary_key=True, ondelete="CASCADE")
+    tag_id: int = Field(foreign_key="tags.id", primary_key=True, ondelete="CASCADE", index=True)
+
+
+class Tag(SQLModel, table=True):
+    __tablename__ = "tags"
+
+    id: int | None = Field(default=None, primary_key=True)
+    name: str = Field(max_length=TAG_MAX_LENGTH, unique=True, index=True)
+    demos: list["Demo"] = Relationship(back_populates="tags", link_model=DemoTagLink)
+
+
+class DemoQuality(SQLModel):
+    """Quality metrics, computed when a demo is saved (`app.quality`)."""
+
+    length: int = 0
+    """Control steps (actions)."""
+    duration_s: float = 0.0
+    success: bool = False
+    final_area_error: float | None = None
+    final_x_error: float | None = None
+    final_y_error: float | None = None
+    path_length_m: float = 0.0
+    jerk: float = 0.0
+    """Mean squared jerk of the normalised actions, averaged over action fields (1/s^3)^2."""
+    jerk_per_action: dict[str, float] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
+    outlier: bool = Field(default=False, index=True)
+    outlier_reasons: list[str] = Field(default_factory=list, sa_column=Column(JSON, nullable=False))
+
+
+class DemoCuration(SQLModel):
+    """What a user edits."""
+
+    rating: int | None = Field(default=None, ge=1, le=5, index=True)
+    notes: str = Field(default="", max_length=NOTES_MAX_LENGTH)
+    excluded: bool = Field(default=False, index=True)
+    operator: str = Field(default="", max_length=TAG_MAX_LENGTH, index=True)
+
+
+class Demo(DemoQuality, DemoCuration, table=True):
+    __tablename__ = "demos"
+
+    id: int | None = Field(default=None, primary_key=True)
+    task: str = Field(index=True, max_length=8)
+    start: str = Field(default="random", index=True, max_length=16)
+    source: str = Field(default=DemoSource.teleop.value, max_length=16)
+    status: str = Field(default=DemoStatus.recording.value, index=True, max_length=16)
+    created_at: datetime = Field(default_factory=utc_now, index=True)
+    updated_at: datetime = Field(default_factory=utc_now)
+    deleted_at: datetime | None = Field(default=None, index=True)
+    """Set while the demo is in the trash."""
+    file_path: str = Field(default="", max_length=255)
+    """Relative to the data folder."""
+    sha256: str = Field(default="", max_length=64)
+    size_bytes: int = 0
+    recorder_pid: int | None = None
+    recorder_host: str | None = Field(default=None, max_length=255)
+    tags: list[Tag] = Relationship(back_populates="demos", link_model=DemoTagLink)
+
+
+class Dataset(SQLModel, table=True):
+    __tablename__ = "datasets"
+
+    id: int | None = Field(default=None, primary_key=True)
+    name: str = Field(max_length=128, unique=True, index=True)
+    description: str = Field(default="", max_length=NOTES_MAX_LENGTH)
+    created_at: datetime = Field(default_factory=utc_now)
+    versions: list["DatasetVersion"] = Relationship(
+        back_populates="dataset", sa_relationship_kwargs={"order_by": "DatasetVersion.number"}
+    )
+
+
+class DatasetVersion(SQLModel, table=True):
+    """An immutable, frozen selection of demos. Rows are only ever inserted."""
+
+    __tablename__ = "dataset_versions"
+    __table_args__ = (UniqueConstraint("dataset_id", "number"),)
+
+    id: int | None = Field(default=None, primary_key=True)
+    dataset_id: int = Field(foreign_key="datasets.id", index=True, ondelete="CASCADE")
+    number: int
+    """1 for the first version of a dataset, then 2, 3, ..."""
+    demo_ids: list[int] = Field(sa_column=Column(JSON, nullable=False))
+    content_hash: str = Field(max_length=64)
+    """sha256 over the demo ids and their files' sha256s: equal hashes, equal data."""
+    filter: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON, nullable=True))
+    """The filter the selection came from, if it came from one."""
+    note: str = Field(default="", max_length=NOTES_MAX_LENGTH)
+    created_at: datetime = Field(default_factory=utc_now)
+    dataset: Dataset = Relationship(back_populates="versions")
+
+
+# -- API models -----------------------------------------------------------------------
+
+
+class DemoPublic(DemoQuality, DemoCuration):
+    id: int
+    task: str
+    start: str
+    source: str
+    status: str
+    created_at: datetime
+    updated_at: datetime
+    deleted_at: datetime | None
+    sha256: str
+    size_bytes: int
+    tags: list[str]
+
+
+class DemoList(SQLModel):
+    items: list[DemoPublic]
+    total: int
+
+
+def _clean_tags(tags: list[str] | None) -> list[str] | None:
+    if tags is None:
+        return None
+    cleaned = []
+    for tag in tags:
+        tag = tag.strip()
+        if not tag:
+            raise ValueError("tags must not be empty")
+        if len(tag) > TAG_MAX_LENGTH:
+            raise ValueError(f"tags are at most {TAG_MAX_LENGTH} characters")
+        if tag not in cleaned:
+            cleaned.append(tag)
+    return cleaned
+
+
+class DemoUpdate(SQLModel):
+    """PATCH /api/demos/{id}: only the fields given change."""
+
+    tags: list[str] | None = None
+    rating: int | None = Field(default=None, ge=1, le=5)
+    notes: str | None = Field(default=None, max_length=NOTES_MAX_LENGTH)
+    excluded: bool | None = None
+    operator: str | None = Field(default=None, max_length=TAG_MAX_LENGTH)
+
+    _tags = field_validator("tags")(_clean_tags)
+
+
+class BulkTagRequest(SQLModel):
+    ids: list[int] = Field(min_length=1, max_length=10_000)
+    add: list[str] = Field(default_factory=list)
+    remove: list[str] = Field(default_factory=list)
+
+    _add = field_validator("add", "remove")(_clean_tags)
+
+
+class BulkExcludeRequest(SQLModel):
+    ids: list[int] = Field(min_length=1, max_length=10_000)
+    excluded: bool = True
+
+
+class BulkResult(SQLModel):
+    updated: int
+
+
+class DatasetVersionPublic(SQLModel):
+    id: int
+    dataset_id: int
+    number: int
+    demo_ids: list[int]
+    content_hash: str
+    filter: dict[str, Any] | None
+    note: str
+    created_at: datetime
+
+
+class DatasetPublic(SQLModel):
+    id: int
+    name: str
+    description: str
+    created_at: datetime
+    version_id: int
+    """The newest version."""
+    version: int
+    demo_count: int
+    versions: int
+
+
+class DatasetList(SQLModel):
+    items: list[DatasetPublic]
+    total: int

@@ -1,0 +1,136 @@
+"""The recorder: what a teleop session (or the scripted expert) feeds step by step.
+
+It accumulates a take the way imitation's `TrajectoryAccumulator` does (observations,
+actions, rewards, infos; one observation more than actions) plus a timestamp per
+observation and the operator's raw input per step, and assembles them into a
+`Demonstration` (imitation's `TrajectoryWithRew` and the extras). It does not import
+imitation itself, so the studio server never loads torch.
+
+A recording in progress is flushed to its partial file every `flush_steps` steps;
+`DemoLibrary.recover_interrupted` finds it after a crash.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from app.demo_files import Demonstration
+from app.library import DemoLibrary
+from app.models import Demo, DemoSource
+from robot.spaces import ACTION_FIELDS
+
+
+class RecorderError(RuntimeError):
+    """The recorder was used out of order (a step before begin, a save after discard)."""
+
+
+class Recorder:
+    def __init__(
+        self,
+        library: DemoLibrary,
+        task: str,
+        start: str = "random",
+        operator: str = "",
+        source: DemoSource = DemoSource.teleop,
+        input_fields: Sequence[str] = (),
+        flush_steps: int | None = None,
+        meta: dict[str, Any] | None = None,
+    ) -> None:
+        self.library = library
+        self.task, self.start, self.operator, self.source = task, start, operator, source
+        self.input_fields = tuple(input_fields)
+        self.flush_steps = flush_steps or library.db.settings.recorder_flush_steps
+        self.meta = {"task": task, "start": start, "operator": operator, "source": source.value,
+                     "operator_input_fields": list(self.input_fields), **(meta or {})}  # fmt: skip
+        self.demo_id: int | None = None
+        self._obs: list[np.ndarray] = []
+        self._acts: list[np.ndarray] = []
+        self._rews: list[float] = []
+        self._infos: list[dict[str, Any]] = []
+        self._timestamps: list[float] = []
+        self._inputs: list[np.ndarray] = []
+        self._terminal = False
+        self._clock_start = 0.0
+        self._finished = False
+
+    @property
+    def length(self) -> int:
+        return len(self._acts)
+
+    def begin(self, observation: np.ndarray, timestamp: float | None = None) -> int:
+        """Start the take with the observation after reset; returns the demo's id."""
+        if self.demo_id is not None:
+            raise RecorderError("this recorder has already begun")
+        self._clock_start = time.monotonic()
+        self.demo_id = self.library.begin_recording(self.task, self.start, self.operator, self.source).id
+        self._obs.append(np.asarray(observation, dtype=np.float32).copy())
+        self._timestamps.append(0.0 if timestamp is None else float(timestamp))
+        assert self.demo_id is not None
+        return self.demo_id
+
+    def add_step(
+        self,
+        action: np.ndarray,
+        observation: np.ndarray,
+        reward: float,
+        info: dict[str, Any],
+        terminal: bool = False,
+        operator_input: Sequence[float] | np.ndarray | None = None,
+        timestamp: float | None = None,
+    ) -> None:
+        """One env step: the action taken and what followed it."""
+        if self.demo_id is None or self._finished:
+            raise RecorderError("add_step needs a recording in progress: call begin() first")
+        if self._terminal:
+            raise RecorderError("the episode has ended; save or discard the take")
+        self._acts.append(np.asarray(action, dtype=np.float32).copy())
+        self._obs.append(np.asarray(observation, dtype=np.float32).copy())
+        self._rews.append(float(reward))
+        self._infos.append(info)
+        self._inputs.append(np.asarray(operator_input if operator_input is not None else [], dtype=np.float32))
+        now = time.monotonic() - self._clock_start
+        self._timestamps.append(now if timestamp is None else float(timestamp))
+        self._terminal = bool(terminal)
+        if self.length % self.flush_steps == 0:
+            self.flush()
+
+    def demonstration(self) -> Demonstration:
+        """The take so far."""
+        width = len(self.input_fields)
+        action_size = len(ACTION_FIELDS[self.task])
+        return Demonstration(
+            obs=np.array(self._obs),
+            acts=np.array(self._acts, dtype=np.float32).reshape(self.length, action_size),
+            rews=np.array(self._rews),
+            infos=list(self._infos),
+            terminal=self._terminal,
+            timestamps=np.array(self._timestamps),
+            operator_input=np.array(self._inputs, dtype=np.float32).reshape(self.length, width),
+            meta=dict(self.meta),
+        )
+
+    def flush(self) -> None:
+        """Write the take so far to its partial file (done every `flush_steps` steps)."""
+        if self.demo_id is None or self._finished:
+            raise RecorderError("nothing is being recorded")
+        self.library.flush_recording(self.demo_id, self.demonstration())
+
+    def save(self, tags: Sequence[str] = (), rating: int | None = None, notes: str = "") -> Demo:
+        """Finish the take and save it as a demo."""
+        if self.demo_id is None or self._finished:
+            raise RecorderError("nothing is being recorded")
+        if self.length == 0:
+            raise RecorderError("a demo needs at least one step")
+        demo = self.library.finish_recording(self.demo_id, self.demonstration(), tags, rating, notes)
+        self._finished = True
+        return demo
+
+    def discard(self) -> None:
+        if self.demo_id is None or self._finished:
+            raise RecorderError("nothing is being recorded")
+        self.library.discard_recording(self.demo_id)
+        self._finished = True
