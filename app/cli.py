@@ -14,7 +14,7 @@ from typing import Any
 
 
 def _add_sim(commands: argparse._SubParsersAction) -> None:
-    from robot.dynamics import DYNAMICS_NAMES
+    from robot.config import DYNAMICS_NAMES
     from robot.expert import DEFAULT_OPERATOR, OPERATORS
     from robot.framing import SENSOR_NAMES
     from robot.starts import START_SPECS
@@ -149,6 +149,12 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     env.add_argument("--seconds", type=float, default=2.0, help="measuring time per figure")
     env.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     env.set_defaults(handler=_run_bench_env)
+    library = targets.add_parser("library", help="list / tag-update latency with many demos, and save time")
+    library.add_argument("--demos", type=_positive_int, default=10_000)
+    library.add_argument("--queries", type=_positive_int, default=200)
+    library.add_argument("--saves", type=_positive_int, default=40)
+    library.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
+    library.set_defaults(handler=_run_bench_library)
 
 
 def _run_bench_env(args: argparse.Namespace) -> int:
@@ -156,6 +162,14 @@ def _run_bench_env(args: argparse.Namespace) -> int:
 
     report = bench_env(task=args.task, seconds=args.seconds)
     print(format_report(report) if args.table else json.dumps(report, indent=2))
+    return 0
+
+
+def _run_bench_library(args: argparse.Namespace) -> int:
+    from app.bench import bench_library, format_library_report
+
+    report = bench_library(demos=args.demos, queries=args.queries, saves=args.saves)
+    print(format_library_report(report) if args.table else json.dumps(report, indent=2))
     return 0
 
 
@@ -179,6 +193,173 @@ def _run_tune_reward(args: argparse.Namespace) -> int:
     return 0
 
 
+def _studio() -> Any:
+    from app.core.config import Settings
+    from app.studio import Studio
+
+    return Studio(Settings())
+
+
+def _add_serve(commands: argparse._SubParsersAction) -> None:
+    serve = commands.add_parser(
+        "serve",
+        help="start the API server (uvicorn)",
+        description="Serve the studio's REST API on DOLLY_HOST:DOLLY_PORT (127.0.0.1:8000 by default).",
+    )
+    serve.add_argument("--port", type=int, help="port (default DOLLY_PORT or 8000)")
+    serve.add_argument("--host", help="host (default DOLLY_HOST or 127.0.0.1)")
+    serve.set_defaults(handler=_run_serve)
+
+
+def _run_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from app.api.main import create_app
+    from app.core.config import Settings
+
+    overrides = {k: v for k, v in (("port", args.port), ("host", args.host)) if v is not None}
+    settings = Settings(**overrides)
+    settings.check_safe_to_serve()
+    app = create_app(settings)
+    print(
+        f"Dolly Studio API on http://{settings.host}:{settings.port} (data in {settings.data_dir})",
+        flush=True,
+    )
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    return 0
+
+
+def _add_demos(commands: argparse._SubParsersAction) -> None:
+    from robot.expert import DEFAULT_OPERATOR, OPERATORS
+    from robot.starts import DIVERSITY_LEVELS
+
+    demos = commands.add_parser("demos", help="the demo library: seed, list, export, import")
+    actions = demos.add_subparsers(dest="action", required=True, metavar="ACTION")
+
+    seed = actions.add_parser("seed", help="record scripted-expert demos, tagged synthetic")
+    seed.add_argument("--task", choices=("base", "full"), required=True)
+    seed.add_argument("--count", type=_positive_int, default=25)
+    seed.add_argument("--diversity", choices=tuple(DIVERSITY_LEVELS), default="high")
+    seed.add_argument("--operator", choices=tuple(OPERATORS), default=DEFAULT_OPERATOR)
+    seed.add_argument("--seed", type=int, default=0)
+    seed.set_defaults(handler=_run_demos_seed)
+
+    listing = actions.add_parser("list", help="list demos (newest first)")
+    listing.add_argument("--task", choices=("base", "full"))
+    listing.add_argument("--tag", action="append", default=[], help="repeatable; any of them")
+    listing.add_argument("--limit", type=_positive_int, default=50)
+    listing.add_argument("--trash", action="store_true", help="list the trash")
+    listing.add_argument("--json", action="store_true")
+    listing.set_defaults(handler=_run_demos_list)
+
+    export = actions.add_parser("export", help="write a dataset version as an imitation or LeRobot dataset")
+    export.add_argument("version", type=_positive_int, help="the dataset version's id")
+    export.add_argument("--format", choices=("imitation", "lerobot"), default="imitation")
+    export.add_argument("--out", required=True, help="folder to create")
+    export.set_defaults(handler=_run_demos_export)
+
+    importing = actions.add_parser("import", help="import an imitation-format dataset (folder or zip)")
+    importing.add_argument("path")
+    importing.add_argument("--task", choices=("base", "full"), help="default: inferred from the observations")
+    importing.add_argument("--operator", default="")
+    importing.add_argument("--tag", action="append", default=[])
+    importing.set_defaults(handler=_run_demos_import)
+
+
+def _run_demos_seed(args: argparse.Namespace) -> int:
+    from app.seeding import seed_demos
+
+    studio = _studio()
+    try:
+
+        def progress(index: int, demo: Any) -> None:
+            outcome = "success" if demo.success else "no success"
+            print(f"  demo {demo.id}: {demo.start}, {demo.length} steps, {outcome}", flush=True)
+
+        print(
+            f"recording {args.count} {args.task} demos ({args.diversity} diversity, operator {args.operator})"
+        )
+        demos = seed_demos(
+            studio.library, args.task, args.count, args.diversity, args.operator, args.seed, progress
+        )
+        print(f"saved {len(demos)} demos, ids {demos[0].id}..{demos[-1].id}, tagged synthetic")
+    finally:
+        studio.close()
+    return 0
+
+
+def _run_demos_list(args: argparse.Namespace) -> int:
+    from app.filters import DemoFilter
+    from app.library import public
+
+    studio = _studio()
+    try:
+        demos, total = studio.library.search(
+            DemoFilter(task=args.task, tag=args.tag, trash=args.trash), limit=args.limit
+        )
+        rows = [public(d) for d in demos]
+    finally:
+        studio.close()
+    if args.json:
+        print(json.dumps({"items": [r.model_dump(mode="json") for r in rows], "total": total}))
+        return 0
+    print(
+        f"{'id':>6} {'task':<5} {'start':<7} {'status':<10} {'steps':>6} {'ok':>3} {'rating':>6} "
+        f"{'outlier':>7}  tags"
+    )
+    for r in rows:
+        print(
+            f"{r.id:>6} {r.task:<5} {r.start:<7} {r.status:<10} {r.length:>6} "
+            f"{'yes' if r.success else 'no':>3} {r.rating or '-':>6} {'yes' if r.outlier else '':>7}  "
+            f"{', '.join(r.tags)}"
+        )
+    print(f"{len(rows)} of {total} demos")
+    return 0
+
+
+def _run_demos_export(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"{out} exists and is not empty")
+    studio = _studio()
+    try:
+        version = studio.datasets.version(args.version)
+        studio.datasets.export_dir(version, args.format, out)
+    finally:
+        studio.close()
+    print(
+        f"wrote dataset version {args.version} ({len(version.demo_ids)} demos, {args.format} format) to {out}"
+    )
+    return 0
+
+
+def _run_demos_import(args: argparse.Namespace) -> int:
+    import io
+    import zipfile
+    from pathlib import Path
+
+    path = Path(args.path)
+    if path.is_dir():
+        buffer = io.BytesIO()
+        with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+            for file in sorted(p for p in path.rglob("*") if p.is_file()):
+                archive.write(file, file.relative_to(path).as_posix())
+        content = buffer.getvalue()
+    elif path.is_file():
+        content = path.read_bytes()
+    else:
+        raise ValueError(f"{path} does not exist")
+    studio = _studio()
+    try:
+        task, created = studio.library.import_upload(content, args.task, args.operator, args.tag)
+    finally:
+        studio.close()
+    print(f"imported {len(created)} {task} demos, ids {created[0]}..{created[-1]}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -195,14 +376,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sim(commands)
     _add_bench(commands)
     _add_tune_reward(commands)
+    _add_serve(commands)
+    _add_demos(commands)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from app.library import ConflictError, NotFoundError
+
     try:
         return int(args.handler(args))
-    except ValueError as error:
+    except (ValueError, NotFoundError, ConflictError) as error:
         print(f"dolly {args.command}: error: {error}", file=sys.stderr)
         return 2
 

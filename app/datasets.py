@@ -12,7 +12,10 @@ default, saved demos that are not excluded.
 from __future__ import annotations
 
 import hashlib
+import tempfile
 from collections.abc import Sequence
+from pathlib import Path
+
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from sqlmodel import Session, col, func, select
 
@@ -79,7 +82,9 @@ class DatasetStore:
         self.library = library
 
     # -- selection ------------------------------------------------------------------------
-    def _resolve(self, session: Session, demo_ids: Sequence[int] | None, demo_filter: DemoFilter | None) -> list[Demo]:
+    def _resolve(
+        self, session: Session, demo_ids: Sequence[int] | None, demo_filter: DemoFilter | None
+    ) -> list[Demo]:
         if demo_filter is not None:
             selection = demo_filter.model_copy()
             if selection.status is None:
@@ -114,7 +119,9 @@ class DatasetStore:
             number=(newest or 0) + 1,
             demo_ids=[d.id for d in demos if d.id is not None],
             content_hash=content_hash(demos),
-            filter=None if demo_filter is None else demo_filter.model_dump(mode="json", exclude_defaults=True),
+            filter=None
+            if demo_filter is None
+            else demo_filter.model_dump(mode="json", exclude_defaults=True),
             note=note,
         )
         session.add(version)
@@ -137,7 +144,8 @@ class DatasetStore:
         with self.db.session() as session:
             dataset = self._get(session, dataset_id)
             if request.demo_ids is not None or request.filter is not None:
-                base_ids = set(d.id for d in self._resolve(session, request.demo_ids, request.filter))
+                chosen = self._resolve(session, request.demo_ids, request.filter)
+                base_ids = {d.id for d in chosen if d.id is not None}
             else:
                 base_ids = set(self._newest(session, dataset_id).demo_ids)
             ids = sorted((base_ids | set(request.add)) - set(request.remove))
@@ -176,11 +184,17 @@ class DatasetStore:
         ).one()
         assert newest.id is not None
         return DatasetPublic(
-            id=dataset.id, name=dataset.name, description=dataset.description, created_at=dataset.created_at,
-            version_id=newest.id, version=newest.number, demo_count=len(newest.demo_ids), versions=int(count),
-        )  # fmt: skip
+            id=dataset.id,
+            name=dataset.name,
+            description=dataset.description,
+            created_at=dataset.created_at,
+            version_id=newest.id,
+            version=newest.number,
+            demo_count=len(newest.demo_ids),
+            versions=int(count),
+        )
 
-    def list(self, limit: int = 100, offset: int = 0) -> tuple[list[DatasetPublic], int]:
+    def page(self, limit: int = 100, offset: int = 0) -> tuple[list[DatasetPublic], int]:
         with self.db.session() as session:
             total = session.exec(select(func.count()).select_from(Dataset)).one()
             rows = session.exec(select(Dataset).order_by(col(Dataset.id)).offset(offset).limit(limit)).all()
@@ -202,8 +216,9 @@ class DatasetStore:
         with self.db.session() as session:
             version = session.get(DatasetVersion, version_id)
             if version is None or (dataset_id is not None and version.dataset_id != dataset_id):
-                raise NotFoundError(f"no dataset version {version_id}" + (f" in dataset {dataset_id}"
-                                                                          if dataset_id else ""))  # fmt: skip
+                raise NotFoundError(
+                    f"no dataset version {version_id}" + (f" in dataset {dataset_id}" if dataset_id else "")
+                )
             return version
 
     def demos_of(self, version: DatasetVersion) -> list[Demo]:
@@ -219,3 +234,28 @@ class DatasetStore:
     def dataset_name(self, dataset_id: int) -> str:
         with self.db.session() as session:
             return self._get(session, dataset_id).name
+
+    # -- exports ----------------------------------------------------------------------------
+    def export_dir(self, version: DatasetVersion, export_format: str, out_dir: Path) -> Path:
+        """Write the version to `out_dir` as an imitation or LeRobot dataset folder."""
+        from app import exports
+
+        items = [(demo, self.library.load(demo)) for demo in self.demos_of(version)]
+        if export_format == "imitation":
+            return exports.export_imitation(items, out_dir)
+        if export_format == "lerobot":
+            return exports.export_lerobot(items, out_dir)
+        raise ValueError(f"unknown export format {export_format!r}; use imitation or lerobot")
+
+    def export_zip(self, version: DatasetVersion, export_format: str) -> Path:
+        """A zip of the export, cached: versions never change, so neither do their exports."""
+        from app import exports
+
+        cache = self.db.settings.exports_dir
+        cache.mkdir(parents=True, exist_ok=True)
+        path = cache / f"version-{version.id}-{export_format}-{version.content_hash[:16]}.zip"
+        if not path.exists():
+            with tempfile.TemporaryDirectory(dir=cache, prefix=".export-") as work:
+                folder = self.export_dir(version, export_format, Path(work) / "dataset")
+                exports.zip_directory(folder, path)
+        return path

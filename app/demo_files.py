@@ -84,9 +84,12 @@ class Demonstration:
         from imitation.data.types import TrajectoryWithRew
 
         return TrajectoryWithRew(
-            obs=self.obs, acts=self.acts, infos=np.array(self.infos, dtype=object), terminal=self.terminal,
+            obs=self.obs,
+            acts=self.acts,
+            infos=np.array(self.infos, dtype=object),
+            terminal=self.terminal,
             rews=self.rews.astype(np.float32),
-        )  # fmt: skip
+        )
 
 
 def _json_bytes(value: Any) -> np.ndarray:
@@ -147,11 +150,14 @@ def write_atomically(path: Path, content: bytes) -> None:
     """Write `content` to `path` so that a crash leaves the old file or the new one."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as handle:
-        handle.write(content)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    try:
+        with tmp.open("wb") as handle:
+            handle.write(content)
+            handle.flush()
+            os.fsync(handle.fileno())
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)  # only left when the write failed part way
     directory = os.open(path.parent, os.O_RDONLY)
     try:
         os.fsync(directory)

@@ -7,7 +7,7 @@ from enum import StrEnum
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
-from sqlalchemy import ColumnElement, and_, func, or_, select
+from sqlalchemy import ColumnElement, and_, func, select, true
 from sqlmodel import col
 
 from app.models import Demo, DemoTagLink, Tag
@@ -100,7 +100,7 @@ class DemoFilter(BaseModel):
             where.append(func.lower(col(Demo.notes)).contains(self.q.lower(), autoescape=True))
         if self.tag:
             tagged = (
-                select(DemoTagLink.demo_id)
+                select(col(DemoTagLink.demo_id))
                 .join(Tag, col(Tag.id) == col(DemoTagLink.tag_id))
                 .where(col(Tag.name).in_(self.tag))
                 .group_by(col(DemoTagLink.demo_id))
@@ -124,4 +124,4 @@ def order_by(sort: str) -> list[Any]:
 
 
 def combine(conditions: list[ColumnElement[bool]]) -> ColumnElement[bool]:
-    return and_(*conditions) if conditions else or_(True)
+    return and_(true(), *conditions)

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import os
 import socket
+import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from sqlalchemy import func, update
+import numpy as np
+from sqlalchemy import bindparam, func, text, update
 from sqlmodel import Session, col, select
 
 from app import demo_files
@@ -25,13 +27,13 @@ from app.core.db import Database
 from app.demo_files import Demonstration
 from app.filters import DemoFilter, combine, order_by
 from app.models import (
+    DatasetVersion,
     Demo,
     DemoPublic,
     DemoSource,
     DemoStatus,
     DemoTagLink,
     DemoUpdate,
-    DatasetVersion,
     Tag,
     utc_now,
 )
@@ -94,8 +96,15 @@ class DemoLibrary:
     ) -> Demo:
         """Save a finished demonstration as a new demo (file first, then the row)."""
         with self.db.session() as session:
-            demo = Demo(task=task, start=start, operator=operator, source=source.value,
-                        status=DemoStatus.recording.value, rating=rating, notes=notes)  # fmt: skip
+            demo = Demo(
+                task=task,
+                start=start,
+                operator=operator,
+                source=source.value,
+                status=DemoStatus.recording.value,
+                rating=rating,
+                notes=notes,
+            )
             session.add(demo)
             session.commit()
             assert demo.id is not None
@@ -105,9 +114,14 @@ class DemoLibrary:
     def begin_recording(self, task: str, start: str, operator: str, source: DemoSource) -> Demo:
         with self.db.session() as session:
             demo = Demo(
-                task=task, start=start, operator=operator, source=source.value,
-                status=DemoStatus.recording.value, recorder_pid=os.getpid(), recorder_host=socket.gethostname(),
-            )  # fmt: skip
+                task=task,
+                start=start,
+                operator=operator,
+                source=source.value,
+                status=DemoStatus.recording.value,
+                recorder_pid=os.getpid(),
+                recorder_host=socket.gethostname(),
+            )
             session.add(demo)
             session.commit()
             assert demo.id is not None
@@ -128,9 +142,13 @@ class DemoLibrary:
             session.commit()
 
     def finish_recording(
-        self, demo_id: int, demonstration: Demonstration, tags: Sequence[str] = (),
-        rating: int | None = None, notes: str = "",
-    ) -> Demo:  # fmt: skip
+        self,
+        demo_id: int,
+        demonstration: Demonstration,
+        tags: Sequence[str] = (),
+        rating: int | None = None,
+        notes: str = "",
+    ) -> Demo:
         return self._finalise(demo_id, demonstration, tags, rating, notes)
 
     def _finalise(
@@ -197,6 +215,49 @@ class DemoLibrary:
         demonstration = demo_files.load(partial)
         return self._finalise(demo_id, demonstration, [INTERRUPTED_TAG], None, "")
 
+    def import_upload(
+        self, content: bytes, task: str | None, operator: str, tags: Sequence[str]
+    ) -> tuple[str, list[int]]:
+        """Validate a whole imitation-format upload, then save each trajectory as a demo.
+
+        Nothing is written before the upload passed validation; if saving fails part
+        way, the demos saved so far are removed again.
+        """
+        from app.imports import UploadLimits, read_upload
+
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        limits = UploadLimits(max_bytes=self.db.settings.max_upload_bytes)
+        with tempfile.TemporaryDirectory(dir=self.data_dir, prefix=".import-") as work:
+            task_name, demonstrations = read_upload(content, task, limits, Path(work))
+        created: list[int] = []
+        try:
+            for demonstration in demonstrations:
+                start = str(demonstration.infos[0].get("start", "random")) if len(demonstration) else "random"
+                demo = self.add(
+                    demonstration,
+                    task_name,
+                    start=start,
+                    operator=operator,
+                    source=DemoSource.imported,
+                    tags=["imported", *tags],
+                )
+                assert demo.id is not None
+                created.append(demo.id)
+        except BaseException:
+            for demo_id in created:
+                self._delete_for_good(demo_id)
+            raise
+        return task_name, created
+
+    def _delete_for_good(self, demo_id: int) -> None:
+        with self.db.session() as session:
+            demo = session.get(Demo, demo_id)
+            if demo is not None:
+                session.delete(demo)
+                session.commit()
+        self._final_path(demo_id).unlink(missing_ok=True)
+        self._partial_path(demo_id).unlink(missing_ok=True)
+
     # -- reading ------------------------------------------------------------------------
     def _get(self, session: Session, demo_id: int) -> Demo:
         demo = session.get(Demo, demo_id)
@@ -214,8 +275,9 @@ class DemoLibrary:
         """The demo's recording, checked against its sha256."""
         return demo_files.load(self.file_of(demo), expected_sha256=demo.sha256 or None)
 
-    def list(self, demo_filter: DemoFilter, sort: str = "-created_at", limit: int = 50,
-             offset: int = 0) -> tuple[list[Demo], int]:  # fmt: skip
+    def search(
+        self, demo_filter: DemoFilter, sort: str = "-created_at", limit: int = 50, offset: int = 0
+    ) -> tuple[list[Demo], int]:
         where = combine(demo_filter.conditions())
         with self.db.session() as session:
             total = session.exec(select(func.count()).select_from(Demo).where(where)).one()
@@ -235,9 +297,10 @@ class DemoLibrary:
         if not ids:
             return
         rows = session.exec(
-            select(DemoTagLink.demo_id, Tag).join(Tag, col(Tag.id) == col(DemoTagLink.tag_id))
+            select(DemoTagLink.demo_id, Tag)
+            .join(Tag, col(Tag.id) == col(DemoTagLink.tag_id))
             .where(col(DemoTagLink.demo_id).in_(ids))
-        ).all()  # fmt: skip
+        ).all()
         by_demo: dict[int, list[Tag]] = {}
         for demo_id, tag in rows:
             by_demo.setdefault(demo_id, []).append(tag)
@@ -351,22 +414,43 @@ class DemoLibrary:
     def refresh_outliers(self, task: str) -> None:
         """Judge every saved, untrashed demo of `task` against the others.
 
-        Reads only the metric columns and writes only the rows whose verdict changed,
-        so saving stays fast with thousands of demos in the library.
+        Reads only the metric columns as plain tuples (the JSON reasons only of demos
+        flagged before and after) and writes only the rows whose verdict changed, so
+        saving stays fast with thousands of demos in the library.
         """
-        metric_columns = [col(getattr(Demo, m)) for m in OUTLIER_METRICS]
-        with self.db.session() as session:
-            rows = session.exec(
-                select(col(Demo.id), col(Demo.outlier_reasons), *metric_columns).where(
-                    Demo.task == task, Demo.status == DemoStatus.saved.value, col(Demo.deleted_at).is_(None)
+        query = text(
+            f"SELECT id, outlier, {', '.join(OUTLIER_METRICS)} FROM demos "
+            "WHERE task = :task AND status = :status AND deleted_at IS NULL"
+        )
+        with self.db.engine.begin() as connection:
+            rows = connection.execute(query, {"task": task, "status": DemoStatus.saved.value}).all()
+            if not rows:
+                return
+            table = np.array([row[2:] for row in rows], dtype=float)  # None becomes NaN
+            verdicts = outlier_reasons({m: table[:, i] for i, m in enumerate(OUTLIER_METRICS)})
+            was_flagged = {row[0] for row in rows if row[1]}
+            now_flagged = {rows[i][0]: reasons for i, reasons in verdicts.items()}
+            both = sorted(was_flagged & set(now_flagged))
+            old = (
+                dict(
+                    connection.execute(
+                        select(col(Demo.id), col(Demo.outlier_reasons)).where(col(Demo.id).in_(both))
+                    ).all()
                 )
-            ).all()
-            columns = {m: [row[2 + i] for row in rows] for i, m in enumerate(OUTLIER_METRICS)}
-            changed = [
-                {"id": row[0], "outlier": bool(reasons), "outlier_reasons": reasons}
-                for row, reasons in zip(rows, outlier_reasons(columns), strict=True)
-                if list(row[1] or []) != reasons
+                if both
+                else {}
+            )
+            changed = [{"demo_id": i, "flag": False, "reasons": []} for i in was_flagged - set(now_flagged)]
+            changed += [
+                {"demo_id": i, "flag": True, "reasons": reasons}
+                for i, reasons in now_flagged.items()
+                if i not in was_flagged or list(old.get(i) or []) != reasons
             ]
             if changed:
-                session.execute(update(Demo), changed)
-                session.commit()
+                table_ = Demo.__table__  # type: ignore[attr-defined]
+                statement = (
+                    update(table_)
+                    .where(table_.c.id == bindparam("demo_id"))
+                    .values(outlier=bindparam("flag"), outlier_reasons=bindparam("reasons"))
+                )
+                connection.execute(statement, changed)

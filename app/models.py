@@ -9,7 +9,7 @@ from datetime import UTC, datetime
 from enum import StrEnum
 from typing import Any
 
-from pydantic import field_validator
+from pydantic import ConfigDict, field_validator
 from sqlalchemy import JSON, Column, UniqueConstraint
 from sqlmodel import Field, Relationship, SQLModel
 
@@ -170,6 +170,8 @@ def _clean_tags(tags: list[str] | None) -> list[str] | None:
 class DemoUpdate(SQLModel):
     """PATCH /api/demos/{id}: only the fields given change."""
 
+    model_config = ConfigDict(extra="forbid")  # type: ignore[assignment]
+
     tags: list[str] | None = None
     rating: int | None = Field(default=None, ge=1, le=5)
     notes: str | None = Field(default=None, max_length=NOTES_MAX_LENGTH)
@@ -180,6 +182,7 @@ class DemoUpdate(SQLModel):
 
 
 class BulkTagRequest(SQLModel):
+    model_config = ConfigDict(extra="forbid")  # type: ignore[assignment]
     ids: list[int] = Field(min_length=1, max_length=10_000)
     add: list[str] = Field(default_factory=list)
     remove: list[str] = Field(default_factory=list)
@@ -188,6 +191,7 @@ class BulkTagRequest(SQLModel):
 
 
 class BulkExcludeRequest(SQLModel):
+    model_config = ConfigDict(extra="forbid")  # type: ignore[assignment]
     ids: list[int] = Field(min_length=1, max_length=10_000)
     excluded: bool = True
 

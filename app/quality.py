@@ -7,8 +7,10 @@ bad takes cannot hide themselves by inflating the spread.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,9 +20,29 @@ from robot.config import FramingTargets, TaskConfig
 from robot.metrics import mean_squared_jerk
 from robot.spaces import ACTION_FIELDS
 
-OUTLIER_METRICS = ("length", "path_length_m", "jerk", "final_x_error", "final_y_error", "final_area_error")
 OUTLIER_Z = 3.5
 """Robust z-score beyond which a metric is flagged (Iglewicz and Hoaglin's cut-off)."""
+
+
+class OutlierRule(NamedTuple):
+    two_sided: bool
+    """Flag unusually low values too (for a length, yes; for an error, a low one is good)."""
+    min_spread: float
+    """Smallest robust spread (MAD / 0.6745) to judge by, in the metric's unit: demos that
+    all agree closely must not turn a tiny difference into an outlier."""
+    relative_min_spread: float = 0.0
+    """...or this fraction of the median, whichever is larger."""
+
+
+OUTLIER_RULES: dict[str, OutlierRule] = {
+    "length": OutlierRule(two_sided=True, min_spread=15.0, relative_min_spread=0.05),  # steps
+    "path_length_m": OutlierRule(two_sided=True, min_spread=0.2, relative_min_spread=0.05),
+    "jerk": OutlierRule(two_sided=False, min_spread=0.0, relative_min_spread=0.2),
+    "final_x_error": OutlierRule(two_sided=False, min_spread=1.5),  # frame units
+    "final_y_error": OutlierRule(two_sided=False, min_spread=1.5),
+    "final_area_error": OutlierRule(two_sided=False, min_spread=0.2),  # area percent points
+}
+OUTLIER_METRICS = tuple(OUTLIER_RULES)
 MIN_DEMOS_FOR_OUTLIERS = 5
 """With fewer demos of a task there is no 'usual' to stand out from."""
 CONTROL_DT_S = TaskConfig().control_dt_s
@@ -34,10 +56,11 @@ def compute_quality(demo: Demonstration, task: str, targets: FramingTargets | No
     positions = [
         (info["robot"]["x"], info["robot"]["y"]) for info in demo.infos if isinstance(info.get("robot"), dict)
     ]
-    path = float(sum(math.dist(a, b) for a, b in zip(positions, positions[1:], strict=False)))
+    path = float(sum(math.dist(a, b) for a, b in itertools.pairwise(positions)))
     fields = ACTION_FIELDS.get(task, tuple(f"action_{i}" for i in range(demo.acts.shape[1])))
     per_action = {
-        name: mean_squared_jerk(demo.acts[:, [i]].astype(np.float64), CONTROL_DT_S) for i, name in enumerate(fields)
+        name: mean_squared_jerk(demo.acts[:, [i]].astype(np.float64), CONTROL_DT_S)
+        for i, name in enumerate(fields)
     }
     success = bool(steps and demo.infos[-1].get("is_success", demo.infos[-1].get("outcome") == "success"))
     return DemoQuality(
@@ -62,25 +85,26 @@ def _final_framing(infos: Sequence[dict]) -> dict[str, float] | None:
     return None
 
 
-def outlier_reasons(values: dict[str, Sequence[float | None]]) -> list[list[str]]:
-    """For each demo (by position), the metrics on which it is an outlier.
+def outlier_reasons(values: dict[str, np.ndarray]) -> dict[int, list[str]]:
+    """The demos (by position) that are outliers, with the metrics they stand out on.
 
-    `values[metric][i]` is demo i's metric (None when unknown). A metric flags a demo
-    when its robust z-score, 0.6745 * (value - median) / MAD, exceeds `OUTLIER_Z`.
+    `values[metric]` holds every demo's metric (NaN when unknown). A metric flags a
+    demo when its robust z-score, (value - median) / spread with spread = MAD / 0.6745
+    floored by the metric's rule, exceeds `OUTLIER_Z` (on the bad side, or either side).
     """
-    count = len(next(iter(values.values()))) if values else 0
-    reasons: list[list[str]] = [[] for _ in range(count)]
-    if count < MIN_DEMOS_FOR_OUTLIERS:
-        return reasons
+    reasons: dict[int, list[str]] = {}
     for metric, column in values.items():
-        known = np.array([v for v in column if v is not None], dtype=float)
+        data = np.asarray(column, dtype=float)
+        known = data[~np.isnan(data)]
         if known.size < MIN_DEMOS_FOR_OUTLIERS:
             continue
+        rule = OUTLIER_RULES[metric]
         median = float(np.median(known))
-        mad = float(np.median(np.abs(known - median)))
-        if mad < 1e-12:
-            mad = 1e-12 + 1e-3 * (abs(median) + 1e-9)  # all alike: only real departures count
-        for i, value in enumerate(column):
-            if value is not None and 0.6745 * abs(value - median) / mad > OUTLIER_Z:
-                reasons[i].append(metric)
+        spread = float(np.median(np.abs(known - median))) / 0.6745
+        spread = max(spread, rule.min_spread, rule.relative_min_spread * abs(median), 1e-12)
+        with np.errstate(invalid="ignore"):
+            z = (data - median) / spread
+            flagged = (z > OUTLIER_Z) | (z < -OUTLIER_Z) if rule.two_sided else z > OUTLIER_Z
+        for i in np.flatnonzero(flagged):
+            reasons.setdefault(int(i), []).append(metric)
     return reasons

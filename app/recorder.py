@@ -44,8 +44,15 @@ class Recorder:
         self.task, self.start, self.operator, self.source = task, start, operator, source
         self.input_fields = tuple(input_fields)
         self.flush_steps = flush_steps or library.db.settings.recorder_flush_steps
-        self.meta = {"task": task, "start": start, "operator": operator, "source": source.value,
-                     "operator_input_fields": list(self.input_fields), **(meta or {})}  # fmt: skip
+        self.meta = {
+            "task": task,
+            "start": start,
+            "operator": operator,
+            "source": source.value,
+            "operator_input_fields": list(self.input_fields),
+            **(meta or {}),
+        }
+        self._action_size = len(ACTION_FIELDS[task])
         self.demo_id: int | None = None
         self._obs: list[np.ndarray] = []
         self._acts: list[np.ndarray] = []
@@ -87,11 +94,25 @@ class Recorder:
             raise RecorderError("add_step needs a recording in progress: call begin() first")
         if self._terminal:
             raise RecorderError("the episode has ended; save or discard the take")
-        self._acts.append(np.asarray(action, dtype=np.float32).copy())
-        self._obs.append(np.asarray(observation, dtype=np.float32).copy())
+        act = np.asarray(action, dtype=np.float32).reshape(-1)
+        obs = np.asarray(observation, dtype=np.float32).reshape(-1)
+        raw = np.asarray(operator_input if operator_input is not None else [], dtype=np.float32).reshape(-1)
+        if act.shape != (self._action_size,):
+            raise ValueError(f"action must have {self._action_size} values, got {act.shape[0]}")
+        if obs.shape != self._obs[0].shape:
+            raise ValueError(f"observation must have {self._obs[0].shape[0]} values, got {obs.shape[0]}")
+        if raw.shape != (len(self.input_fields),):
+            raise ValueError(
+                f"operator input must have {len(self.input_fields)} values "
+                f"({', '.join(self.input_fields) or 'none declared'}), got {raw.shape[0]}"
+            )
+        if not (np.isfinite(act).all() and np.isfinite(obs).all() and np.isfinite(reward)):
+            raise ValueError("action, observation and reward must be finite numbers")
+        self._acts.append(act)
+        self._obs.append(obs)
         self._rews.append(float(reward))
         self._infos.append(info)
-        self._inputs.append(np.asarray(operator_input if operator_input is not None else [], dtype=np.float32))
+        self._inputs.append(raw)
         now = time.monotonic() - self._clock_start
         self._timestamps.append(now if timestamp is None else float(timestamp))
         self._terminal = bool(terminal)
@@ -101,10 +122,9 @@ class Recorder:
     def demonstration(self) -> Demonstration:
         """The take so far."""
         width = len(self.input_fields)
-        action_size = len(ACTION_FIELDS[self.task])
         return Demonstration(
             obs=np.array(self._obs),
-            acts=np.array(self._acts, dtype=np.float32).reshape(self.length, action_size),
+            acts=np.array(self._acts, dtype=np.float32).reshape(self.length, self._action_size),
             rews=np.array(self._rews),
             infos=list(self._infos),
             terminal=self._terminal,

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from robot import ENV_IDS
-from robot.dynamics import DYNAMICS_NAMES
+from robot.config import DYNAMICS_NAMES
 from robot.envs.dolly_in import DollyInEnv
 from robot.framing import SENSOR_NAMES
 

@@ -19,6 +19,9 @@ from dataclasses import dataclass, field
 FRAME_WIDTH_UNITS = 120.0
 FRAME_HEIGHT_UNITS = 80.0
 
+DYNAMICS_NAMES = ("kinematic", "bullet")
+"""The dynamics models of `robot.dynamics` (named here so that choosing one is cheap)."""
+
 
 @dataclass(frozen=True)
 class RobotConfig:

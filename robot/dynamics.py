@@ -20,10 +20,8 @@ from typing import NamedTuple
 import pybullet
 
 from robot.camera import CameraPose, turret_camera_pose
-from robot.config import TaskConfig
+from robot.config import DYNAMICS_NAMES, TaskConfig
 from robot.world import World
-
-DYNAMICS_NAMES = ("kinematic", "bullet")
 
 
 class DriveCommand(NamedTuple):

@@ -37,14 +37,30 @@ _FIELD_BOUNDS: dict[str, tuple[float, float]] = {
 
 OBSERVATION_FIELDS: dict[str, tuple[str, ...]] = {
     "base": (
-        "x_error", "y_error", "area_error", "visible", "speed", "yaw_rate",
-        "prev_throttle", "prev_steering",
+        "x_error",
+        "y_error",
+        "area_error",
+        "visible",
+        "speed",
+        "yaw_rate",
+        "prev_throttle",
+        "prev_steering",
     ),
     "full": (
-        "x_error", "y_error", "area_error", "visible", "speed", "yaw_rate", "pan", "tilt",
-        "prev_throttle", "prev_steering", "prev_pan", "prev_tilt",
+        "x_error",
+        "y_error",
+        "area_error",
+        "visible",
+        "speed",
+        "yaw_rate",
+        "pan",
+        "tilt",
+        "prev_throttle",
+        "prev_steering",
+        "prev_pan",
+        "prev_tilt",
     ),
-}  # fmt: skip
+}
 
 
 def validate_task(task: str) -> str:

@@ -88,3 +88,38 @@ def test_tune_reward_reports_its_choice():
         report["returns_with_chosen"]["base"]["expert"]["mean"]
         > report["returns_with_chosen"]["base"]["random"]["mean"]
     )
+
+
+def test_demos_seed_list_export_import_round_trip(tmp_path, monkeypatch):
+    from app.core.config import Settings
+    from app.datasets import DatasetCreate
+    from app.filters import DemoFilter
+    from app.studio import Studio
+
+    data = tmp_path / "data"
+    monkeypatch.setenv("DOLLY_DATA_DIR", str(data))
+    seeded = dolly("demos", "seed", "--task", "full", "--count", "3", "--diversity", "moderate")
+    assert seeded.returncode == 0, seeded.stderr
+    assert "saved 3 demos" in seeded.stdout
+    listed = json.loads(dolly("demos", "list", "--json").stdout)
+    assert listed["total"] == 3
+    assert [item["start"] for item in sorted(listed["items"], key=lambda i: i["id"])] == ["P1", "P3", "P5"]
+    assert all(set(item["tags"]) == {"synthetic", "diversity-moderate"} for item in listed["items"])
+    assert "3 of 3 demos" in dolly("demos", "list").stdout
+
+    studio = Studio(Settings(data_dir=data))
+    _, version = studio.datasets.create(DatasetCreate(name="seeded", filter=DemoFilter(tag=["synthetic"])))
+    studio.close()
+    out = tmp_path / "exported"
+    exported = dolly("demos", "export", str(version.id), "--format", "imitation", "--out", str(out))
+    assert exported.returncode == 0, exported.stderr
+    assert (out / "dataset_info.json").exists()
+    lerobot = dolly("demos", "export", str(version.id), "--format", "lerobot", "--out", str(tmp_path / "lr"))
+    assert lerobot.returncode == 0 and (tmp_path / "lr" / "meta" / "info.json").exists()
+    assert dolly("demos", "export", "999", "--out", str(tmp_path / "none")).returncode == 2
+
+    imported = dolly("demos", "import", str(out), "--tag", "round-trip")
+    assert imported.returncode == 0, imported.stderr
+    assert "imported 3 full demos" in imported.stdout
+    listed = json.loads(dolly("demos", "list", "--tag", "round-trip", "--json").stdout)
+    assert listed["total"] == 3 and all(item["source"] == "imported" for item in listed["items"])

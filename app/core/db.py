@@ -23,12 +23,17 @@ from app.core.config import Settings
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 
 
-def make_engine(database_url: str) -> Engine:
-    """An engine for `database_url`; SQLite gets WAL, foreign keys and a busy timeout."""
+def _ensure_sqlite_folder(database_url: str) -> None:
     if database_url.startswith("sqlite"):
         path = database_url.split("///", 1)[-1]
         if path and path != ":memory:":
             Path(path).parent.mkdir(parents=True, exist_ok=True)
+
+
+def make_engine(database_url: str) -> Engine:
+    """An engine for `database_url`; SQLite gets WAL, foreign keys and a busy timeout."""
+    _ensure_sqlite_folder(database_url)
+    if database_url.startswith("sqlite"):
         engine = create_engine(
             database_url, connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000}
         )
@@ -59,6 +64,7 @@ def upgrade_database(database_url: str, revision: str = "head") -> None:
     """Migrate the database at `database_url` to `revision` (the newest by default)."""
     from alembic import command
 
+    _ensure_sqlite_folder(database_url)
     command.upgrade(alembic_config(database_url), revision)
 
 

@@ -45,8 +45,17 @@ def upgrade() -> None:
         sa.Column("jerk", sa.Float(), nullable=False),
         sa.Column("outlier", sa.Boolean(), nullable=False),
     )
-    for column in ("task", "start", "status", "created_at", "deleted_at", "rating", "excluded", "operator",
-                   "outlier"):
+    for column in (
+        "task",
+        "start",
+        "status",
+        "created_at",
+        "deleted_at",
+        "rating",
+        "excluded",
+        "operator",
+        "outlier",
+    ):
         op.create_index(f"ix_demos_{column}", "demos", [column])
     op.create_table(
         "tags",

@@ -1,0 +1,1 @@
+"""The REST API: one route module per resource under `app/api/routes`."""

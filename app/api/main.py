@@ -1,0 +1,51 @@
+"""The FastAPI application: `create_app(settings)` wires the services and routes."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+
+from app.api.routes import datasets, demos, health
+from app.core.config import Settings, get_settings
+from app.demo_files import DemoFileError
+from app.library import ConflictError, NotFoundError
+from app.studio import Studio
+
+API_VERSION = "0.1.0"
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        yield
+        app.state.studio.close()
+
+    app = FastAPI(
+        title="Dolly Studio",
+        version=API_VERSION,
+        description="Record, curate and version dolly-in demonstrations; train and deploy policies.",
+        lifespan=lifespan,
+    )
+    app.state.studio = Studio(settings)
+
+    @app.exception_handler(NotFoundError)
+    async def _not_found(_: Request, error: NotFoundError) -> JSONResponse:
+        return JSONResponse(status_code=404, content={"detail": str(error)})
+
+    @app.exception_handler(ConflictError)
+    async def _conflict(_: Request, error: ConflictError) -> JSONResponse:
+        return JSONResponse(status_code=409, content={"detail": str(error)})
+
+    @app.exception_handler(DemoFileError)
+    async def _bad_file(_: Request, error: DemoFileError) -> JSONResponse:
+        return JSONResponse(status_code=422, content={"detail": str(error)})
+
+    app.include_router(health.router, prefix="/api")
+    app.include_router(demos.router, prefix="/api")
+    app.include_router(datasets.router, prefix="/api")
+    return app

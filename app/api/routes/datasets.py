@@ -1,0 +1,85 @@
+"""/api/datasets: named, versioned, frozen selections of demos, and their exports."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Annotated
+
+from fastapi import APIRouter, Path, Query, status
+from fastapi.responses import FileResponse
+
+from app.api.deps import StudioDep
+from app.datasets import DatasetChange, DatasetCreate
+from app.models import DatasetList, DatasetPublic, DatasetVersion, DatasetVersionPublic
+
+router = APIRouter(prefix="/datasets", tags=["datasets"])
+
+DatasetId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a dataset's id")]
+VersionId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a dataset version's id")]
+
+
+class ExportFormat(StrEnum):
+    imitation = "imitation"
+    lerobot = "lerobot"
+
+
+def _version_public(version: DatasetVersion) -> DatasetVersionPublic:
+    return DatasetVersionPublic.model_validate(version, from_attributes=True)
+
+
+@router.post("", response_model=DatasetPublic, status_code=status.HTTP_201_CREATED)
+def create_dataset(studio: StudioDep, request: DatasetCreate) -> DatasetPublic:
+    """A new dataset from demo ids or a filter; answers its `id` and first `version_id`."""
+    dataset, _ = studio.datasets.create(request)
+    assert dataset.id is not None
+    return studio.datasets.public(dataset.id)
+
+
+@router.get("", response_model=DatasetList)
+def list_datasets(
+    studio: StudioDep,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> DatasetList:
+    items, total = studio.datasets.page(limit, offset)
+    return DatasetList(items=items, total=total)
+
+
+@router.get("/{dataset_id}", response_model=DatasetPublic)
+def get_dataset(studio: StudioDep, dataset_id: DatasetId) -> DatasetPublic:
+    return studio.datasets.public(dataset_id)
+
+
+@router.patch("/{dataset_id}", response_model=DatasetPublic)
+def change_dataset(studio: StudioDep, dataset_id: DatasetId, request: DatasetChange) -> DatasetPublic:
+    """Every change makes a new immutable version; older versions stay as they were."""
+    studio.datasets.change(dataset_id, request)
+    return studio.datasets.public(dataset_id)
+
+
+@router.get("/{dataset_id}/versions", response_model=list[DatasetVersionPublic])
+def list_versions(studio: StudioDep, dataset_id: DatasetId) -> list[DatasetVersionPublic]:
+    return [_version_public(v) for v in studio.datasets.versions(dataset_id)]
+
+
+@router.get("/{dataset_id}/versions/{version_id}", response_model=DatasetVersionPublic)
+def get_version(studio: StudioDep, dataset_id: DatasetId, version_id: VersionId) -> DatasetVersionPublic:
+    return _version_public(studio.datasets.version(version_id, dataset_id))
+
+
+@router.get("/{dataset_id}/versions/{version_id}/export", response_class=FileResponse)
+def export_version(
+    studio: StudioDep,
+    dataset_id: DatasetId,
+    version_id: VersionId,
+    format: Annotated[ExportFormat, Query()] = ExportFormat.imitation,
+) -> FileResponse:
+    """A zip of the version in imitation's format (`imitation.data.serialize.load` reads the
+    unzipped folder) or in LeRobot v3's layout."""
+    version = studio.datasets.version(version_id, dataset_id)
+    path = studio.datasets.export_zip(version, format.value)
+    name = studio.datasets.dataset_name(dataset_id)
+    safe = "".join(c if c.isalnum() or c in "-_" else "-" for c in name)[:64] or "dataset"
+    return FileResponse(
+        path, media_type="application/zip", filename=f"{safe}-v{version.number}-{format.value}.zip"
+    )

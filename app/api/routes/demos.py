@@ -1,0 +1,224 @@
+"""/api/demos: browse, inspect, curate, trash, restore, purge and import demonstrations."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, File, HTTPException, Path, Query, Request, UploadFile, status
+from fastapi.responses import FileResponse
+from pydantic import BaseModel, Field
+
+from app.api.deps import StudioDep
+from app.filters import SORT_FIELDS, DemoFilter
+from app.library import public
+from app.models import BulkExcludeRequest, BulkResult, BulkTagRequest, DemoList, DemoPublic, DemoUpdate
+
+router = APIRouter(prefix="/demos", tags=["demos"])
+
+DemoId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a demo's id")]
+MAX_SERIES_POINTS = 500
+"""Summary series are subsampled to at most this many points: enough for a plot."""
+
+
+class DemoQuery(DemoFilter):
+    """The library's filters plus sort and pagination."""
+
+    sort: str = Field(
+        default="-created_at",
+        pattern="^-?(" + "|".join(SORT_FIELDS) + ")$",
+        description="a field, '-' first for descending",
+    )
+    limit: int = Field(default=50, ge=1, le=500)
+    offset: int = Field(default=0, ge=0)
+
+
+class DemoSeries(BaseModel):
+    """Per-step series of a demo for plotting (subsampled)."""
+
+    step: list[int]
+    time_s: list[float]
+    x: list[float | None]
+    y: list[float | None]
+    area: list[float | None]
+    robot_x: list[float | None]
+    robot_y: list[float | None]
+    robot_yaw: list[float | None]
+    speed: list[float | None]
+    reward: list[float]
+    actions: dict[str, list[float]]
+
+
+class DemoDetail(DemoPublic):
+    series: DemoSeries
+
+
+class ImportResult(BaseModel):
+    task: str
+    created: list[int]
+
+
+@router.get("", response_model=DemoList)
+def list_demos(studio: StudioDep, query: Annotated[DemoQuery, Query()]) -> DemoList:
+    """Demos matching every filter given; `items` is one page, `total` counts them all."""
+    demo_filter = DemoFilter(**query.model_dump(exclude={"sort", "limit", "offset"}))
+    demos, total = studio.library.search(demo_filter, query.sort, query.limit, query.offset)
+    return DemoList(items=[public(d) for d in demos], total=total)
+
+
+@router.post("/bulk/tags", response_model=BulkResult)
+def bulk_tag(studio: StudioDep, request: BulkTagRequest) -> BulkResult:
+    """Add and remove tags on many demos at once (all ids must exist, or nothing changes)."""
+    return BulkResult(updated=studio.library.bulk_tag(request.ids, request.add, request.remove))
+
+
+@router.post("/bulk/exclude", response_model=BulkResult)
+def bulk_exclude(studio: StudioDep, request: BulkExcludeRequest) -> BulkResult:
+    return BulkResult(updated=studio.library.bulk_exclude(request.ids, request.excluded))
+
+
+@router.post("/import", response_model=ImportResult, status_code=status.HTTP_201_CREATED)
+async def import_demos(
+    studio: StudioDep,
+    request: Request,
+    file: Annotated[UploadFile, File(description="a zip of an imitation-format dataset")],
+    task: Annotated[str | None, Query(pattern="^(base|full)$")] = None,
+    operator: Annotated[str, Query(max_length=64)] = "",
+    tag: Annotated[list[str] | None, Query()] = None,
+) -> ImportResult:
+    """Import an imitation dataset; it is validated whole before anything is written."""
+    from starlette.concurrency import run_in_threadpool
+
+    from app.imports import UploadError
+
+    limit = studio.settings.max_upload_bytes
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > limit + 1024 * 1024:
+        raise HTTPException(
+            status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB"
+        )
+    content = bytearray()
+    while chunk := await file.read(1024 * 1024):
+        content += chunk
+        if len(content) > limit:
+            raise HTTPException(
+                status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB"
+            )
+    try:
+        task_name, created = await run_in_threadpool(
+            studio.library.import_upload, bytes(content), task, operator, tag or []
+        )
+    except UploadError as error:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(error)) from error
+    return ImportResult(task=task_name, created=created)
+
+
+@router.get("/{demo_id}", response_model=DemoDetail)
+def get_demo(studio: StudioDep, demo_id: DemoId) -> DemoDetail:
+    """A demo's metadata and quality, with its per-step series for plotting."""
+    demo = studio.library.get(demo_id)
+    series = _series(studio.library.load(demo)) if demo.file_path else _empty_series()
+    return DemoDetail(**public(demo).model_dump(), series=series)
+
+
+@router.get("/{demo_id}/trajectory", response_class=FileResponse)
+def get_trajectory(studio: StudioDep, demo_id: DemoId) -> FileResponse:
+    """The demo file itself (`.npz`, see docs/data.md); its sha256 is in `X-Content-SHA256`."""
+    demo = studio.library.get(demo_id)
+    path = studio.library.file_of(demo)
+    if not demo.file_path or not path.exists():
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"demo {demo_id} has no file yet")
+    return FileResponse(
+        path,
+        media_type="application/octet-stream",
+        filename=f"demo-{demo_id:06d}.npz",
+        headers={"X-Content-SHA256": demo.sha256},
+    )
+
+
+@router.patch("/{demo_id}", response_model=DemoPublic)
+def update_demo(studio: StudioDep, demo_id: DemoId, changes: DemoUpdate) -> DemoPublic:
+    """Change tags (the whole list), rating, notes, excluded or operator."""
+    return public(studio.library.update(demo_id, changes))
+
+
+@router.delete("/{demo_id}", response_model=DemoPublic)
+def trash_demo(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
+    """Move a demo to the trash (restore brings it back; purge deletes it for good)."""
+    return public(studio.library.trash(demo_id))
+
+
+@router.post("/{demo_id}/restore", response_model=DemoPublic)
+def restore_demo(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
+    return public(studio.library.restore(demo_id))
+
+
+@router.post("/{demo_id}/purge", status_code=status.HTTP_204_NO_CONTENT)
+def purge_demo(studio: StudioDep, demo_id: DemoId) -> None:
+    """Delete a trashed demo and its file for good (refused while a dataset holds it)."""
+    studio.library.purge(demo_id)
+
+
+@router.post("/{demo_id}/keep", response_model=DemoPublic)
+def keep_incomplete(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
+    """Save what an interrupted recording flushed before its process died."""
+    return public(studio.library.keep_incomplete(demo_id))
+
+
+@router.post("/{demo_id}/discard", status_code=status.HTTP_204_NO_CONTENT)
+def discard_incomplete(studio: StudioDep, demo_id: DemoId) -> None:
+    """Throw away an incomplete recording."""
+    studio.library.discard_recording(demo_id)
+
+
+def _subsample(length: int) -> np.ndarray:
+    if length <= MAX_SERIES_POINTS:
+        return np.arange(length)
+    return np.unique(np.linspace(0, length - 1, MAX_SERIES_POINTS).round().astype(int))
+
+
+def _series(demonstration: Any) -> DemoSeries:
+    from robot.spaces import ACTION_FIELDS
+
+    infos = demonstration.infos
+    steps = _subsample(len(infos))
+
+    def field(group: str, key: str) -> list[float | None]:
+        values: list[float | None] = []
+        for i in steps:
+            part = infos[i].get(group)
+            visible = group != "framing" or (isinstance(part, dict) and part.get("visible"))
+            values.append(float(part[key]) if isinstance(part, dict) and key in part and visible else None)
+        return values
+
+    task = demonstration.meta.get("task", "base")
+    names = ACTION_FIELDS.get(task, tuple(f"action_{i}" for i in range(demonstration.acts.shape[1])))
+    return DemoSeries(
+        step=[int(i) + 1 for i in steps],
+        time_s=[float(demonstration.timestamps[i + 1]) for i in steps],
+        x=field("framing", "x"),
+        y=field("framing", "y"),
+        area=field("framing", "area"),
+        robot_x=field("robot", "x"),
+        robot_y=field("robot", "y"),
+        robot_yaw=field("robot", "yaw"),
+        speed=field("robot", "speed"),
+        reward=[float(demonstration.rews[i]) for i in steps],
+        actions={name: [float(demonstration.acts[i, k]) for i in steps] for k, name in enumerate(names)},
+    )
+
+
+def _empty_series() -> DemoSeries:
+    return DemoSeries(
+        step=[],
+        time_s=[],
+        x=[],
+        y=[],
+        area=[],
+        robot_x=[],
+        robot_y=[],
+        robot_yaw=[],
+        speed=[],
+        reward=[],
+        actions={},
+    )

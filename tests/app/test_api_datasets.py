@@ -1,0 +1,160 @@
+"""/api/datasets: versioned, frozen selections of demos, and their exports."""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+
+import numpy as np
+import pandas as pd
+import pytest
+
+
+@pytest.fixture
+def demo_ids(add_demo):
+    demos = [add_demo("base", i, tags=["synthetic"] + (["warm"] if i % 2 else [])) for i in range(4)]
+    demos.append(add_demo("full", 0, tags=["synthetic"]))
+    return [d.id for d in demos]
+
+
+def test_create_from_ids_answers_id_and_version(client, demo_ids):
+    response = client.post("/api/datasets", json={"name": "base-four", "demo_ids": demo_ids[:4]})
+    assert response.status_code == 201, response.text
+    body = response.json()
+    assert body["id"] >= 1 and body["version_id"] >= 1
+    assert (body["name"], body["version"], body["demo_count"], body["versions"]) == ("base-four", 1, 4, 1)
+    version = client.get(f"/api/datasets/{body['id']}/versions/{body['version_id']}").json()
+    assert version["demo_ids"] == demo_ids[:4] and len(version["content_hash"]) == 64
+
+
+def test_create_from_a_filter(client, demo_ids):
+    client.patch(f"/api/demos/{demo_ids[3]}", json={"excluded": True})
+    response = client.post(
+        "/api/datasets", json={"name": "warm", "filter": {"task": "base", "tag": ["warm"]}}
+    )
+    body = response.json()
+    version = client.get(f"/api/datasets/{body['id']}/versions/{body['version_id']}").json()
+    assert version["demo_ids"] == [demo_ids[1]]  # the excluded warm demo stays out
+    assert version["filter"] == {"task": "base", "tag": ["warm"]}
+
+
+@pytest.mark.parametrize(
+    "request_body, status, message",
+    [
+        ({"name": "x", "demo_ids": [1], "filter": {"task": "base"}}, 422, "either"),
+        ({"name": "x"}, 422, "either"),
+        ({"name": "", "demo_ids": [1]}, 422, ""),
+        ({"name": "x", "demo_ids": [424242]}, 404, "424242"),
+        ({"name": "x", "demo_ids": []}, 409, "at least one"),
+        ({"name": "x", "filter": {"task": "full", "tag": ["nothing-has-this"]}}, 409, "at least one"),
+        ({"name": "x", "filter": {"colour": "red"}}, 422, ""),
+    ],
+)
+def test_bad_dataset_requests(client, demo_ids, request_body, status, message):
+    response = client.post("/api/datasets", json=request_body)
+    assert response.status_code == status, response.text
+    assert message in json.dumps(response.json()["detail"])
+    assert client.get("/api/datasets").json()["total"] == 0
+
+
+def test_names_are_unique_and_trashed_demos_cannot_join(client, demo_ids):
+    assert client.post("/api/datasets", json={"name": "a", "demo_ids": demo_ids[:1]}).status_code == 201
+    assert client.post("/api/datasets", json={"name": "a", "demo_ids": demo_ids[:2]}).status_code == 409
+    client.delete(f"/api/demos/{demo_ids[2]}")
+    response = client.post("/api/datasets", json={"name": "b", "demo_ids": demo_ids[:3]})
+    assert response.status_code == 409 and "trash" in response.json()["detail"]
+
+
+def test_every_change_makes_a_new_immutable_version(client, demo_ids):
+    created = client.post("/api/datasets", json={"name": "grow", "demo_ids": demo_ids[:2]}).json()
+    dataset = created["id"]
+    first = client.get(f"/api/datasets/{dataset}/versions/{created['version_id']}").json()
+    changed = client.patch(f"/api/datasets/{dataset}", json={"add": [demo_ids[2]], "note": "one more"}).json()
+    assert (
+        changed["version"] == 2
+        and changed["demo_count"] == 3
+        and changed["version_id"] != created["version_id"]
+    )
+    client.patch(f"/api/datasets/{dataset}", json={"remove": [demo_ids[0]]})
+    client.patch(f"/api/datasets/{dataset}", json={"filter": {"task": "full"}})
+    versions = client.get(f"/api/datasets/{dataset}/versions").json()
+    assert [v["number"] for v in versions] == [1, 2, 3, 4]
+    assert [v["demo_ids"] for v in versions] == [
+        demo_ids[:2],
+        demo_ids[:3],
+        demo_ids[1:3],
+        [demo_ids[4]],
+    ]
+    assert versions[0] == first  # the first version is untouched
+    # Equal content, equal hash; different content, different hash.
+    again = client.patch(f"/api/datasets/{dataset}", json={"demo_ids": demo_ids[:2]}).json()
+    assert (
+        client.get(f"/api/datasets/{dataset}/versions/{again['version_id']}").json()["content_hash"]
+        == (first["content_hash"])
+    )
+    assert len({v["content_hash"] for v in versions}) == 4
+
+
+def test_unknown_datasets_and_versions(client, demo_ids):
+    created = client.post("/api/datasets", json={"name": "a", "demo_ids": demo_ids[:1]}).json()
+    other = client.post("/api/datasets", json={"name": "b", "demo_ids": demo_ids[1:2]}).json()
+    assert client.get("/api/datasets/999").status_code == 404
+    assert client.patch("/api/datasets/999", json={"add": [demo_ids[0]]}).status_code == 404
+    assert client.get(f"/api/datasets/{created['id']}/versions/999").status_code == 404
+    # A version of another dataset is not this dataset's version.
+    assert client.get(f"/api/datasets/{created['id']}/versions/{other['version_id']}").status_code == 404
+    assert client.patch(f"/api/datasets/{created['id']}", json={}).status_code == 422
+
+
+def test_export_imitation_loads_back_exactly_with_imitations_loader(client, studio, demo_ids, tmp_path):
+    from imitation.data import serialize
+
+    created = client.post("/api/datasets", json={"name": "base", "demo_ids": demo_ids[:4]}).json()
+    response = client.get(
+        f"/api/datasets/{created['id']}/versions/{created['version_id']}/export?format=imitation"
+    )
+    assert response.status_code == 200 and response.headers["content-type"] == "application/zip"
+    folder = tmp_path / "exported"
+    zipfile.ZipFile(io.BytesIO(response.content)).extractall(folder)
+    trajectories = serialize.load(folder)
+    assert len(trajectories) == 4
+    for demo_id, trajectory in zip(demo_ids[:4], trajectories, strict=True):
+        take = studio.library.load(studio.library.get(demo_id))
+        np.testing.assert_array_equal(trajectory.obs, take.obs)
+        np.testing.assert_array_equal(trajectory.acts, take.acts)
+        np.testing.assert_array_equal(trajectory.rews, take.rews.astype(np.float32))
+        assert list(trajectory.infos) == take.infos
+        assert trajectory.terminal == take.terminal
+
+
+def test_export_lerobot_has_the_v3_layout_with_tags(client, demo_ids):
+    created = client.post("/api/datasets", json={"name": "lr", "demo_ids": demo_ids[:3]}).json()
+    response = client.get(
+        f"/api/datasets/{created['id']}/versions/{created['version_id']}/export?format=lerobot"
+    )
+    assert response.status_code == 200
+    archive = zipfile.ZipFile(io.BytesIO(response.content))
+    names = set(archive.namelist())
+    for required in (
+        "meta/info.json",
+        "meta/tasks.parquet",
+        "meta/stats.json",
+        "meta/episodes/chunk-000/file-000.parquet",
+        "data/chunk-000/file-000.parquet",
+    ):
+        assert required in names, required
+    info = json.loads(archive.read("meta/info.json"))
+    assert info["codebase_version"] == "v3.0" and info["total_episodes"] == 3 and info["fps"] == 30
+    frames = pd.read_parquet(io.BytesIO(archive.read("data/chunk-000/file-000.parquet")))
+    assert len(frames) == info["total_frames"]
+    assert {"observation.state", "action", "episode_index", "frame_index", "timestamp"} <= set(frames.columns)
+    episodes = pd.read_parquet(io.BytesIO(archive.read("meta/episodes/chunk-000/file-000.parquet")))
+    assert list(episodes["demo_id"]) == demo_ids[:3]
+    assert [list(t) for t in episodes["tags"]] == [["synthetic"], ["synthetic", "warm"], ["synthetic"]]
+
+
+def test_export_format_is_validated(client, demo_ids):
+    created = client.post("/api/datasets", json={"name": "a", "demo_ids": demo_ids[:1]}).json()
+    url = f"/api/datasets/{created['id']}/versions/{created['version_id']}/export?format=csv"
+    assert client.get(url).status_code == 422

@@ -1,0 +1,74 @@
+"""The database: pragmas, migrations matching the models, and upgrades that lose nothing."""
+
+from __future__ import annotations
+
+import sqlite3
+
+from alembic.autogenerate import compare_metadata
+from alembic.migration import MigrationContext
+from sqlalchemy import text
+from sqlmodel import SQLModel
+
+from app.core.db import make_engine, upgrade_database
+from app.filters import DemoFilter
+from app.studio import Studio
+
+
+def test_sqlite_runs_in_wal_mode_with_foreign_keys(studio):
+    with studio.db.engine.connect() as connection:
+        assert connection.execute(text("PRAGMA journal_mode")).scalar() == "wal"
+        assert connection.execute(text("PRAGMA foreign_keys")).scalar() == 1
+
+
+def test_the_migrated_schema_is_the_models_schema(studio):
+    with studio.db.engine.connect() as connection:
+        context = MigrationContext.configure(connection, opts={"compare_type": True})
+        assert compare_metadata(context, SQLModel.metadata) == []
+        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0002"
+
+
+def test_a_database_of_the_first_migration_upgrades_with_nothing_lost(settings):
+    url = settings.database_url
+    upgrade_database(url, "0001")
+    engine = make_engine(url)
+    with engine.begin() as connection:
+        for demo_id in (1, 2, 3):
+            connection.execute(
+                text(
+                    "INSERT INTO demos (id, task, start, source, status, created_at, updated_at, file_path, "
+                    "sha256, size_bytes, rating, notes, excluded, operator, length, duration_s, success, "
+                    "final_area_error, final_x_error, final_y_error, path_length_m, jerk, outlier) VALUES "
+                    "(:id, 'base', 'P3', 'teleop', 'saved', '2026-01-01 10:00:00', '2026-01-01 10:00:00', "
+                    "'demos/demo.npz', 'abc', 10, :rating, :notes, 0, 'ana', 300, 10.0, 1, 0.1, 2.0, 1.0, "
+                    "4.0, 5.0, 0)"
+                ),
+                {"id": demo_id, "rating": demo_id + 1, "notes": f"take {demo_id}"},
+            )
+        connection.execute(text("INSERT INTO tags (id, name) VALUES (1, 'warm'), (2, 'night')"))
+        connection.execute(text("INSERT INTO demo_tags (demo_id, tag_id) VALUES (1, 1), (2, 1), (2, 2)"))
+    engine.dispose()
+
+    studio = Studio(settings)  # upgrades on start
+    try:
+        demos, total = studio.library.search(DemoFilter(), sort="id")
+        assert total == 3
+        assert [(d.id, d.rating, d.notes, d.operator) for d in demos] == [
+            (1, 2, "take 1", "ana"),
+            (2, 3, "take 2", "ana"),
+            (3, 4, "take 3", "ana"),
+        ]
+        assert [sorted(t.name for t in d.tags) for d in demos] == [["warm"], ["night", "warm"], []]
+        assert demos[0].jerk_per_action == {} and demos[0].outlier_reasons == []
+        assert demos[0].created_at.year == 2026
+    finally:
+        studio.close()
+    connection = sqlite3.connect(settings.data_dir / "studio.db")
+    assert connection.execute("SELECT version_num FROM alembic_version").fetchone() == ("0002",)
+    assert connection.execute("SELECT count(*) FROM demo_tags").fetchone() == (3,)
+
+
+def test_deleting_a_demo_row_cascades_to_its_tag_links(studio, add_demo):
+    demo = add_demo("base", 0, tags=["warm"])
+    with studio.db.engine.begin() as connection:
+        connection.execute(text("DELETE FROM demos WHERE id = :id"), {"id": demo.id})
+        assert connection.execute(text("SELECT count(*) FROM demo_tags")).scalar() == 0
