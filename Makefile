@@ -36,7 +36,8 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 
 bench: $(STAMP)
-	$(BIN)/dolly bench env
+	$(BIN)/dolly bench env --table
+	$(BIN)/dolly bench library --table
 
 clean-venv:
 	rm -rf $(VENV)

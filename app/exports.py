@@ -25,7 +25,6 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-# These libraries ship no type information (and the project's mypy overrides do not list them).
 import datasets
 import jsonpickle
 import numpy as np

@@ -29,7 +29,6 @@ from io import BytesIO
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-# These libraries ship no type information (and the project's mypy overrides do not list them).
 import datasets
 import numpy as np
 import pyarrow as pa

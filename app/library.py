@@ -18,11 +18,10 @@ import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-import numpy as np
-from sqlalchemy import bindparam, func, text, update
+from sqlalchemy import func
 from sqlmodel import Session, col, select
 
-from app import demo_files
+from app import demo_files, outliers
 from app.core.db import Database
 from app.demo_files import Demonstration
 from app.filters import DemoFilter, combine, order_by
@@ -37,7 +36,7 @@ from app.models import (
     Tag,
     utc_now,
 )
-from app.quality import OUTLIER_METRICS, compute_quality, outlier_reasons
+from app.quality import compute_quality
 
 INTERRUPTED_TAG = "interrupted"
 """Tag given to a kept incomplete recording."""
@@ -412,45 +411,6 @@ class DemoLibrary:
 
     # -- quality ------------------------------------------------------------------------
     def refresh_outliers(self, task: str) -> None:
-        """Judge every saved, untrashed demo of `task` against the others.
-
-        Reads only the metric columns as plain tuples (the JSON reasons only of demos
-        flagged before and after) and writes only the rows whose verdict changed, so
-        saving stays fast with thousands of demos in the library.
-        """
-        query = text(
-            f"SELECT id, outlier, {', '.join(OUTLIER_METRICS)} FROM demos "
-            "WHERE task = :task AND status = :status AND deleted_at IS NULL"
-        )
+        """Judge every saved, untrashed demo of `task` against the others (`app.outliers`)."""
         with self.db.engine.begin() as connection:
-            rows = connection.execute(query, {"task": task, "status": DemoStatus.saved.value}).all()
-            if not rows:
-                return
-            table = np.array([row[2:] for row in rows], dtype=float)  # None becomes NaN
-            verdicts = outlier_reasons({m: table[:, i] for i, m in enumerate(OUTLIER_METRICS)})
-            was_flagged = {row[0] for row in rows if row[1]}
-            now_flagged = {rows[i][0]: reasons for i, reasons in verdicts.items()}
-            both = sorted(was_flagged & set(now_flagged))
-            old = (
-                dict(
-                    connection.execute(
-                        select(col(Demo.id), col(Demo.outlier_reasons)).where(col(Demo.id).in_(both))
-                    ).all()
-                )
-                if both
-                else {}
-            )
-            changed = [{"demo_id": i, "flag": False, "reasons": []} for i in was_flagged - set(now_flagged)]
-            changed += [
-                {"demo_id": i, "flag": True, "reasons": reasons}
-                for i, reasons in now_flagged.items()
-                if i not in was_flagged or list(old.get(i) or []) != reasons
-            ]
-            if changed:
-                table_ = Demo.__table__  # type: ignore[attr-defined]
-                statement = (
-                    update(table_)
-                    .where(table_.c.id == bindparam("demo_id"))
-                    .values(outlier=bindparam("flag"), outlier_reasons=bindparam("reasons"))
-                )
-                connection.execute(statement, changed)
+            outliers.refresh_outliers(connection, task)

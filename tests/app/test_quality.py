@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from app.demo_files import Demonstration
-from app.quality import compute_quality, outlier_reasons
+from app.models import Demo
+from app.outliers import find_outliers
+from app.quality import compute_quality
 
 
 def shaky(take: Demonstration, seed: int = 0) -> Demonstration:
@@ -45,15 +47,43 @@ def test_a_shaky_take_is_flagged_among_good_ones(studio, add_demo, expert_takes)
     assert not any(studio.library.get(d.id).outlier for d in good)
 
 
-def test_outliers_need_a_crowd_and_respect_each_metrics_scale():
-    assert outlier_reasons({"length": np.array([300, 310, 900])}) == {}  # too few to judge
-    lengths = np.array([300, 305, 310, 295, 302, 900, np.nan])  # NaN: not known for that demo
-    assert outlier_reasons({"length": lengths}) == {5: ["length"]}
-    assert outlier_reasons({"length": np.array([300, 305, 310, 295, 302, 100])}) == {5: ["length"]}
-    # A slightly better final framing than the rest is no outlier; a much worse one is.
-    errors = np.array([2.0, 2.1, 1.9, 2.0, 2.05, 0.1])
-    assert outlier_reasons({"final_x_error": errors}) == {}
-    errors[-1] = 30.0
-    assert outlier_reasons({"final_x_error": errors, "length": lengths[:6]}) == {
-        5: ["final_x_error", "length"]
+def rows_with(studio, column: str, values: list[float | None]) -> list[int]:
+    """Saved base demos whose `column` takes `values` (the other metrics alike)."""
+    alike = {
+        "length": 300,
+        "path_length_m": 4.0,
+        "jerk": 2e4,
+        "final_x_error": 2.0,
+        "final_y_error": 1.0,
+        "final_area_error": 0.1,
     }
+    demos = [Demo(task="base", status="saved", **{**alike, column: value}) for value in values]
+    with studio.db.session() as session:
+        session.add_all(demos)
+        session.commit()
+        return [d.id for d in demos]
+
+
+def flagged(studio) -> dict[int, list[str]]:
+    with studio.db.engine.begin() as connection:
+        return find_outliers(connection, "base")
+
+
+def test_outliers_need_a_crowd(studio):
+    rows_with(studio, "length", [300, 310, 900])
+    assert flagged(studio) == {}  # too few to judge
+
+
+def test_outliers_on_both_sides_of_a_length(studio):
+    ids = rows_with(studio, "length", [300, 305, 310, 295, 302, 900, 100])
+    assert flagged(studio) == {ids[5]: ["length"], ids[6]: ["length"]}
+
+
+def test_a_better_framing_is_no_outlier_and_a_much_worse_one_is(studio):
+    ids = rows_with(studio, "final_x_error", [2.0, 2.1, 1.9, 2.0, 2.05, 0.1, None])
+    assert flagged(studio) == {}  # better than the rest, or unknown: not an outlier
+    worse = rows_with(studio, "final_x_error", [30.0])
+    assert flagged(studio) == {worse[0]: ["final_x_error"]}
+    studio.library.refresh_outliers("base")
+    assert studio.library.get(worse[0]).outlier_reasons == ["final_x_error"]
+    assert not studio.library.get(ids[5]).outlier
