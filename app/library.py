@@ -368,26 +368,22 @@ class DemoLibrary:
         return demos
 
     def trash(self, demo_id: int) -> Demo:
+        return self._set_trashed(demo_id, True)
+
+    def restore(self, demo_id: int) -> Demo:
+        return self._set_trashed(demo_id, False)
+
+    def _set_trashed(self, demo_id: int, trashed: bool) -> Demo:
         with self.db.session() as session:
             demo = self._get(session, demo_id)
-            if demo.status == DemoStatus.recording.value:
+            if trashed and demo.status == DemoStatus.recording.value:
                 raise ConflictError(f"demo {demo_id} is being recorded")
-            if demo.deleted_at is None:
-                demo.deleted_at = utc_now()
+            if (demo.deleted_at is not None) != trashed:
+                demo.deleted_at = utc_now() if trashed else None
                 session.add(demo)
                 session.commit()
             task = demo.task
-        self.refresh_outliers(task)
-        return self.get(demo_id)
-
-    def restore(self, demo_id: int) -> Demo:
-        with self.db.session() as session:
-            demo = self._get(session, demo_id)
-            demo.deleted_at = None
-            session.add(demo)
-            session.commit()
-            task = demo.task
-        self.refresh_outliers(task)
+        self.refresh_outliers(task)  # the trash is not part of the crowd outliers stand out from
         return self.get(demo_id)
 
     def purge(self, demo_id: int) -> None:
