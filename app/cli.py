@@ -229,6 +229,24 @@ def _run_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_openapi(commands: argparse._SubParsersAction) -> None:
+    spec = commands.add_parser("openapi", help="print the REST API's OpenAPI spec (JSON)")
+    spec.set_defaults(handler=_run_openapi)
+
+
+def _run_openapi(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from app.api.main import create_app
+    from app.core.config import Settings
+
+    with tempfile.TemporaryDirectory() as folder:  # the spec needs an app, not the user's data
+        app = create_app(Settings(data_dir=folder))
+        print(json.dumps(app.openapi(), indent=2))
+        app.state.studio.close()
+    return 0
+
+
 def _add_demos(commands: argparse._SubParsersAction) -> None:
     from robot.expert import DEFAULT_OPERATOR, OPERATORS
     from robot.starts import DIVERSITY_LEVELS
@@ -378,6 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_tune_reward(commands)
     _add_serve(commands)
     _add_demos(commands)
+    _add_openapi(commands)
     return parser
 
 

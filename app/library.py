@@ -202,6 +202,16 @@ class DemoLibrary:
             session.commit()
         return recovered
 
+    def mark_incomplete(self, demo_id: int) -> None:
+        """A recording its session abandoned (the tab closed): keep or discard it later."""
+        with self.db.session() as session:
+            demo = self._get(session, demo_id)
+            if demo.status == DemoStatus.recording.value:
+                demo.status = DemoStatus.incomplete.value
+                demo.updated_at = utc_now()
+                session.add(demo)
+                session.commit()
+
     def keep_incomplete(self, demo_id: int) -> Demo:
         """Save what an interrupted recording flushed, tagged `interrupted`."""
         with self.db.session() as session:

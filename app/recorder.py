@@ -68,6 +68,11 @@ class Recorder:
     def length(self) -> int:
         return len(self._acts)
 
+    @property
+    def duration_s(self) -> float:
+        """Time from the first observation to the latest."""
+        return self._timestamps[-1] - self._timestamps[0] if self._timestamps else 0.0
+
     def begin(self, observation: np.ndarray, timestamp: float | None = None) -> int:
         """Start the take with the observation after reset; returns the demo's id."""
         if self.demo_id is not None:

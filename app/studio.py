@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from app.core.config import Settings
 from app.core.db import Database
 from app.datasets import DatasetStore
 from app.library import DemoLibrary
+
+if TYPE_CHECKING:
+    from app.viewer import StudioViewer
 
 
 class Studio:
@@ -22,6 +27,11 @@ class Studio:
         self.library = DemoLibrary(self.db)
         self.datasets = DatasetStore(self.db, self.library)
         self.recovered = self.library.recover_interrupted()
+        self.viewer: StudioViewer | None = None
+        """The 3D view, when the studio runs with one (`dolly up`)."""
 
     def close(self) -> None:
+        if self.viewer is not None:
+            self.viewer.close()
+            self.viewer = None
         self.db.dispose()

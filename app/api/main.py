@@ -8,7 +8,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
-from app.api.routes import datasets, demos, health
+from app.api.routes import datasets, demos, health, teleop, viewer
 from app.core.config import Settings, get_settings
 from app.demo_files import DemoFileError
 from app.library import ConflictError, NotFoundError
@@ -32,6 +32,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.studio = Studio(settings)
+    app.state.teleop = teleop.TeleopHub(settings.teleop_mapping)
 
     @app.exception_handler(NotFoundError)
     async def _not_found(_: Request, error: NotFoundError) -> JSONResponse:
@@ -48,4 +49,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router, prefix="/api")
     app.include_router(demos.router, prefix="/api")
     app.include_router(datasets.router, prefix="/api")
+    app.include_router(viewer.router, prefix="/api")
+    app.include_router(teleop.router)
     return app

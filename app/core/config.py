@@ -14,6 +14,8 @@ from pathlib import Path
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.teleop.mapping import StickMapping
+
 DEFAULT_SECRET_KEY = "change-this-secret"
 """The shipped secret: fine on loopback, refused anywhere else."""
 
@@ -42,6 +44,8 @@ class Settings(BaseSettings):
     """Largest accepted upload (dataset imports), in megabytes."""
     recorder_flush_steps: int = Field(default=30, ge=1)
     """A recording in progress is written to disk every this many steps (1 s at 30 Hz)."""
+    teleop_mapping: StickMapping = Field(default_factory=StickMapping)
+    """Gamepad axes and buttons for teleop (JSON in `DOLLY_TELEOP_MAPPING`; see app/teleop/mapping.py)."""
 
     @model_validator(mode="after")
     def _default_database(self) -> Settings:

@@ -1,0 +1,127 @@
+"""/ws/teleop: drive the simulated robot from the browser and record takes.
+
+One teleop session at a time (one robot, one operator): a second tab is told
+"studio busy" and closed with code 4409, and can connect once the first has gone. The
+session steps at 30 Hz on the server's clock, in one worker thread of its own so that
+the event loop never waits for physics or rendering, and so that input, commands and
+steps are applied in order.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from pydantic import BaseModel
+
+from app.teleop import protocol as p
+from app.teleop.mapping import StickMapping
+from app.teleop.session import SessionError, TeleopSession
+
+router = APIRouter(tags=["teleop"])
+
+
+class TeleopHub:
+    """Who holds the robot: at most one session."""
+
+    def __init__(self, mapping: StickMapping, on_tick: Any = None) -> None:
+        self.mapping = mapping
+        self.on_tick = on_tick
+        """Called with the session after each step (the 3D viewer follows the robot)."""
+        self._lock = threading.Lock()
+        self.active = False
+
+    def acquire(self) -> bool:
+        with self._lock:
+            if self.active:
+                return False
+            self.active = True
+            return True
+
+    def release(self) -> None:
+        with self._lock:
+            self.active = False
+
+
+async def _send(websocket: WebSocket, message: BaseModel) -> None:
+    await websocket.send_text(message.model_dump_json())
+
+
+@router.websocket("/ws/teleop")
+async def teleop(websocket: WebSocket) -> None:
+    hub: TeleopHub = websocket.app.state.teleop
+    studio = websocket.app.state.studio
+    await websocket.accept()
+    if not hub.acquire():
+        await _send(websocket, p.Error(message="studio busy: another tab is driving the robot", about="connect"))
+        await websocket.close(code=p.CLOSE_BUSY, reason="studio busy")
+        return
+    loop = asyncio.get_running_loop()
+    worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="teleop")
+    session: TeleopSession | None = None
+    try:
+        session = await loop.run_in_executor(worker, lambda: TeleopSession(studio.library, hub.mapping))
+        await _send(websocket, session.hello())
+        ticker = asyncio.create_task(_tick_forever(websocket, session, worker, hub))
+        try:
+            await _receive_forever(websocket, session, worker)
+        finally:
+            ticker.cancel()
+            await asyncio.gather(ticker, return_exceptions=True)
+    except WebSocketDisconnect:
+        pass
+    finally:
+        if session is not None:
+            await loop.run_in_executor(worker, session.close)
+        worker.shutdown(wait=False)
+        hub.release()
+
+
+async def _receive_forever(websocket: WebSocket, session: TeleopSession, worker: ThreadPoolExecutor) -> None:
+    loop = asyncio.get_running_loop()
+    while True:
+        event = await websocket.receive()
+        if event["type"] == "websocket.disconnect":
+            raise WebSocketDisconnect(event.get("code", 1000))
+        raw = event.get("text") if event.get("text") is not None else event.get("bytes") or b""
+        if len(raw) > p.MAX_MESSAGE_BYTES:
+            await websocket.close(code=p.CLOSE_TOO_BIG, reason=f"message over {p.MAX_MESSAGE_BYTES} bytes")
+            raise WebSocketDisconnect(p.CLOSE_TOO_BIG)
+        try:
+            message = p.parse_client_message(raw)
+        except p.ProtocolError as error:
+            await _send(websocket, p.Error(message=str(error)))
+            continue
+        try:
+            replies = await loop.run_in_executor(worker, session.handle, message)
+        except SessionError as error:
+            await _send(websocket, p.Error(message=str(error), about=message.type))
+            continue
+        except Exception as error:  # a failed save must not end the session: the take is kept
+            await _send(websocket, p.Error(message=f"{message.type} failed: {error}", about=message.type))
+            continue
+        for reply in replies:
+            await _send(websocket, reply)
+
+
+async def _tick_forever(
+    websocket: WebSocket, session: TeleopSession, worker: ThreadPoolExecutor, hub: TeleopHub
+) -> None:
+    loop = asyncio.get_running_loop()
+    period = 1.0 / session.env.config.control_hz
+    next_tick = loop.time()
+    while True:
+        telemetry, frame = await loop.run_in_executor(worker, session.tick)
+        if hub.on_tick is not None:
+            hub.on_tick(session)
+        await websocket.send_text(telemetry.model_dump_json())
+        await websocket.send_bytes(frame)
+        next_tick += period
+        delay = next_tick - loop.time()
+        if delay < -period:  # fell behind (a slow client or machine): do not try to catch up
+            next_tick = loop.time()
+            delay = 0.0
+        await asyncio.sleep(max(0.0, delay))

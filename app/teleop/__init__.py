@@ -1,0 +1,1 @@
+"""Teleoperation: the WebSocket protocol, stick mapping and the driving session."""

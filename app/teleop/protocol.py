@@ -1,0 +1,209 @@
+"""The teleop WebSocket protocol (`/ws/teleop`): typed messages both ways.
+
+Client to server: JSON text frames, one message each, `type` naming it. Server to
+client: JSON text frames (hello, telemetry, state changes, errors) and binary frames,
+each a JPEG of the camera view with its overlay; every binary frame follows the
+telemetry message of the same step. `docs/protocol.md` documents every field.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+PROTOCOL_VERSION = 1
+MAX_MESSAGE_BYTES = 16 * 1024
+"""A client message over this closes the socket (1009, "message too big")."""
+MAX_AXES = 16
+MAX_BUTTONS = 32
+CLOSE_BUSY = 4409
+"""Close code when another tab is already driving the robot."""
+CLOSE_TOO_BIG = 1009
+
+# -- client to server -------------------------------------------------------------------
+
+
+class _Message(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class InputMessage(_Message):
+    """The controller's state, sent up to 60 times a second."""
+
+    type: Literal["input"] = "input"
+    axes: list[Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]] = Field(max_length=MAX_AXES)
+    """Gamepad API axes, standard mapping: 0 left x, 1 left y (up is -1), 2 right x, 3 right y."""
+    buttons: list[Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]] = Field(
+        default_factory=list, max_length=MAX_BUTTONS
+    )
+    """Button values 0..1, standard mapping (4 = LB, 5 = RB)."""
+    t: float = Field(ge=0, allow_inf_nan=False)
+    """The client's clock, milliseconds (performance.now()); echoed in telemetry."""
+    source: Literal["gamepad", "keyboard"] = "gamepad"
+    connected: bool = True
+    """False when the gamepad was unplugged: a recording pauses."""
+    pad: str = Field(default="", max_length=200)
+
+
+class ResetMessage(_Message):
+    type: Literal["reset"] = "reset"
+    start: str = Field(default="P3", pattern="^(P[1-5]|random)$")
+
+
+class TaskMessage(_Message):
+    type: Literal["task"] = "task"
+    task: Literal["base", "full"]
+
+
+class RecordMessage(_Message):
+    """Reset to the chosen start and record a take from there."""
+
+    type: Literal["record"] = "record"
+    operator: str = Field(default="", max_length=64)
+    """Who is driving (stored with the demo)."""
+
+
+class StopMessage(_Message):
+    """End the take; save or discard it next."""
+
+    type: Literal["stop"] = "stop"
+
+
+class SaveMessage(_Message):
+    type: Literal["save"] = "save"
+    tags: list[Annotated[str, Field(min_length=1, max_length=64)]] = Field(
+        default_factory=list, max_length=50
+    )
+    notes: str = Field(default="", max_length=10_000)
+    rating: int | None = Field(default=None, ge=1, le=5)
+
+
+class DiscardMessage(_Message):
+    type: Literal["discard"] = "discard"
+
+
+class PingMessage(_Message):
+    type: Literal["ping"] = "ping"
+    t: float = Field(ge=0, allow_inf_nan=False)
+
+
+ClientMessage = Annotated[
+    InputMessage
+    | ResetMessage
+    | TaskMessage
+    | RecordMessage
+    | StopMessage
+    | SaveMessage
+    | DiscardMessage
+    | PingMessage,
+    Field(discriminator="type"),
+]
+CLIENT_MESSAGES: TypeAdapter[Any] = TypeAdapter(ClientMessage)
+
+
+class ProtocolError(ValueError):
+    """A client message that is not valid JSON or not one of the protocol's messages."""
+
+
+def parse_client_message(raw: str | bytes) -> Any:
+    """Parse one client frame into its message model, or raise ProtocolError saying why."""
+    try:
+        return CLIENT_MESSAGES.validate_json(raw)
+    except ValidationError as error:
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in e['loc']) or 'message'}: {e['msg']}" for e in error.errors()[:5]
+        )
+        raise ProtocolError(f"invalid message: {problems}") from None
+
+
+# -- server to client -------------------------------------------------------------------
+
+
+class FramingTelemetry(BaseModel):
+    x: float
+    y: float
+    area: float
+    visible: bool
+
+
+class ErrorsTelemetry(BaseModel):
+    """Framing errors from the targets (area 10, x 60, y 40), in frame units."""
+
+    x: float
+    y: float
+    area: float
+
+
+class RecordingTelemetry(BaseModel):
+    state: Literal["idle", "recording", "paused", "stopped"]
+    """idle: free driving; recording; paused: the gamepad was unplugged; stopped: save or discard next."""
+    steps: int = 0
+    duration_s: float = 0.0
+    demo_id: int | None = None
+
+
+class InputTelemetry(BaseModel):
+    fresh: bool
+    """An input arrived within the last 250 ms (else the robot stops)."""
+    deadman: bool
+    """The dead-man button is held (else the robot stops)."""
+    connected: bool
+    t: float | None
+    """The client time of the input this step applied, echoed for latency measurement."""
+    source: str
+
+
+class Telemetry(BaseModel):
+    type: Literal["telemetry"] = "telemetry"
+    step: int
+    """Env steps since the last reset."""
+    time_s: float
+    task: str
+    start: str
+    framing: FramingTelemetry
+    errors: ErrorsTelemetry
+    speed_m_s: float
+    yaw_rate_rad_s: float
+    pan_rad: float
+    tilt_rad: float
+    action: list[float]
+    reward: float
+    reward_terms: dict[str, float]
+    outcome: str | None
+    recording: RecordingTelemetry
+    input: InputTelemetry
+
+
+class Hello(BaseModel):
+    type: Literal["hello"] = "hello"
+    protocol: int = PROTOCOL_VERSION
+    task: str
+    start: str
+    frame_width: int
+    frame_height: int
+    control_hz: int
+    mapping: dict[str, Any]
+
+
+class Saved(BaseModel):
+    type: Literal["saved"] = "saved"
+    demo_id: int
+    steps: int
+
+
+class Discarded(BaseModel):
+    type: Literal["discarded"] = "discarded"
+
+
+class Error(BaseModel):
+    type: Literal["error"] = "error"
+    message: str
+    about: str | None = None
+    """The type of the client message that caused it, when known."""
+
+
+class Pong(BaseModel):
+    type: Literal["pong"] = "pong"
+    t: float
+    server_time_s: float
