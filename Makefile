@@ -1,13 +1,17 @@
 # Dolly Studio. `make run` and `make test` work on a fresh machine: they create (or
-# reuse) .venv and install what is missing. The stamp file makes a second run start
-# in seconds: pip only runs again when pyproject.toml changes.
+# reuse) .venv, install the frontend's packages and build it, then start. Stamp files
+# make a second run start in seconds: pip and npm only run again when their manifests
+# change, the UI is rebuilt only when its sources do.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-VIDEO := data/dolly_in_expert.gif
+NODE_STAMP := frontend/node_modules/.installed
+UI := frontend/dist/index.html
+UI_SOURCES := $(shell find frontend/src -type f 2>/dev/null) frontend/index.html frontend/vite.config.ts \
+	frontend/tsconfig.json frontend/package.json
 
-.PHONY: run test lint format bench clean-venv
+.PHONY: run test test-python test-frontend lint format bench openapi chromium clean-venv
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,16 +19,38 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
-# Until the studio exists: the scripted expert films one dolly-in and writes the
-# camera view with its framing overlay.
-run: $(STAMP)
-	@mkdir -p data
-	$(BIN)/dolly sim --task full --start P3 --episodes 1 --video $(VIDEO)
-	@echo ""
-	@echo "The camera view of the expert's dolly-in is in $(VIDEO)"
+$(NODE_STAMP): frontend/package-lock.json
+	cd frontend && npm ci --no-audit --no-fund --loglevel=error
+	@touch $(NODE_STAMP)
 
-test: $(STAMP)
+# The API client is generated from the server's OpenAPI spec, so the spec is
+# refreshed before every UI build (a test checks the committed copy is current).
+frontend/openapi.json: $(STAMP) $(shell find app -name '*.py')
+	@$(BIN)/dolly openapi --out frontend/openapi.json 2>/dev/null
+
+$(UI): $(NODE_STAMP) frontend/openapi.json $(UI_SOURCES)
+	cd frontend && npm run build --silent
+	@touch $(UI)
+
+openapi: frontend/openapi.json
+
+# The studio: API and UI on http://127.0.0.1:8000, 3D viewer on :8080, sample demos
+# on first start. Ctrl-C stops it.
+run: $(STAMP) $(UI)
+	$(BIN)/dolly up
+
+# The whole suite: the frontend's unit tests, then Python's (browser tests included).
+test: test-frontend test-python
+
+test-frontend: $(UI)
+	cd frontend && npm test --silent
+
+test-python: $(STAMP) $(UI) chromium
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+# The browser tests drive Debian's Chromium (Playwright's own download fails here).
+chromium:
+	@test -x /usr/bin/chromium || scripts/install-chromium
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -35,9 +61,10 @@ format: $(STAMP)
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
-bench: $(STAMP)
+bench: $(STAMP) $(UI)
 	$(BIN)/dolly bench env --table
 	$(BIN)/dolly bench library --table
+	$(BIN)/dolly bench teleop --table
 
 clean-venv:
-	rm -rf $(VENV)
+	rm -rf $(VENV) frontend/node_modules

@@ -43,9 +43,7 @@ def _add_sim(commands: argparse._SubParsersAction) -> None:
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--max-steps", type=_positive_int, default=None, help="episode limit in control steps")
     sim.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    sim.add_argument(
-        "--video", metavar="PATH", help="write the camera view with its overlay (.mp4, .avi or .gif)"
-    )
+    sim.add_argument("--video", metavar="PATH", help="write the camera view with its overlay (.mp4, .avi or .gif)")
     sim.set_defaults(handler=_run_sim)
 
 
@@ -155,6 +153,10 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     library.add_argument("--saves", type=_positive_int, default=40)
     library.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     library.set_defaults(handler=_run_bench_library)
+    teleop = targets.add_parser("teleop", help="teleop frames/s and input-to-frame latency over a WebSocket")
+    teleop.add_argument("--seconds", type=float, default=10.0)
+    teleop.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
+    teleop.set_defaults(handler=_run_bench_teleop)
 
 
 def _run_bench_env(args: argparse.Namespace) -> int:
@@ -170,6 +172,14 @@ def _run_bench_library(args: argparse.Namespace) -> int:
 
     report = bench_library(demos=args.demos, queries=args.queries, saves=args.saves)
     print(format_library_report(report) if args.table else json.dumps(report, indent=2))
+    return 0
+
+
+def _run_bench_teleop(args: argparse.Namespace) -> int:
+    from app.teleop.bench import bench_teleop, format_teleop_report
+
+    report = bench_teleop(seconds=args.seconds)
+    print(format_teleop_report(report) if args.table else json.dumps(report, indent=2))
     return 0
 
 
@@ -229,21 +239,53 @@ def _run_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_up(commands: argparse._SubParsersAction) -> None:
+    up = commands.add_parser(
+        "up",
+        help="start the studio: API and browser UI, 3D viewer, sample demos on first start",
+        description="Start the whole studio on DOLLY_HOST (127.0.0.1): the API server serving the UI, "
+        "and the 3D viewer. An empty library gets sample demos. Ctrl-C stops everything.",
+    )
+    up.add_argument("--port", type=int, help="API and UI port (default DOLLY_PORT or 8000)")
+    up.add_argument("--viewer-port", type=int, help="3D viewer port (default DOLLY_VIEWER_PORT or 8080)")
+    up.add_argument("--no-viewer", action="store_true", help="run without the 3D viewer")
+    up.add_argument("--no-samples", action="store_true", help="do not seed sample demos into an empty library")
+    up.set_defaults(handler=_run_up)
+
+
+def _run_up(args: argparse.Namespace) -> int:
+    from app.core.config import Settings
+    from app.launcher import run_studio
+
+    overrides = {k: v for k, v in (("port", args.port), ("viewer_port", args.viewer_port)) if v is not None}
+    run_studio(Settings(**overrides), with_viewer=not args.no_viewer, seed=not args.no_samples)
+    return 0
+
+
 def _add_openapi(commands: argparse._SubParsersAction) -> None:
     spec = commands.add_parser("openapi", help="print the REST API's OpenAPI spec (JSON)")
+    spec.add_argument("--out", help="write it to this file instead, only if it changed")
     spec.set_defaults(handler=_run_openapi)
 
 
 def _run_openapi(args: argparse.Namespace) -> int:
     import tempfile
+    from pathlib import Path
 
     from app.api.main import create_app
     from app.core.config import Settings
 
     with tempfile.TemporaryDirectory() as folder:  # the spec needs an app, not the user's data
-        app = create_app(Settings(data_dir=folder))
-        print(json.dumps(app.openapi(), indent=2))
+        app = create_app(Settings(data_dir=Path(folder)))
+        text = json.dumps(app.openapi(), indent=2) + "\n"
         app.state.studio.close()
+    if args.out is None:
+        print(text, end="")
+        return 0
+    out = Path(args.out)
+    # Unchanged, the file keeps its time, so that `make` does not rebuild the UI for nothing.
+    if not out.exists() or out.read_text() != text:
+        out.write_text(text)
     return 0
 
 
@@ -294,12 +336,8 @@ def _run_demos_seed(args: argparse.Namespace) -> int:
             outcome = "success" if demo.success else "no success"
             print(f"  demo {demo.id}: {demo.start}, {demo.length} steps, {outcome}", flush=True)
 
-        print(
-            f"recording {args.count} {args.task} demos ({args.diversity} diversity, operator {args.operator})"
-        )
-        demos = seed_demos(
-            studio.library, args.task, args.count, args.diversity, args.operator, args.seed, progress
-        )
+        print(f"recording {args.count} {args.task} demos ({args.diversity} diversity, operator {args.operator})")
+        demos = seed_demos(studio.library, args.task, args.count, args.diversity, args.operator, args.seed, progress)
         print(f"saved {len(demos)} demos, ids {demos[0].id}..{demos[-1].id}, tagged synthetic")
     finally:
         studio.close()
@@ -322,8 +360,7 @@ def _run_demos_list(args: argparse.Namespace) -> int:
         print(json.dumps({"items": [r.model_dump(mode="json") for r in rows], "total": total}))
         return 0
     print(
-        f"{'id':>6} {'task':<5} {'start':<7} {'status':<10} {'steps':>6} {'ok':>3} {'rating':>6} "
-        f"{'outlier':>7}  tags"
+        f"{'id':>6} {'task':<5} {'start':<7} {'status':<10} {'steps':>6} {'ok':>3} {'rating':>6} {'outlier':>7}  tags"
     )
     for r in rows:
         print(
@@ -347,9 +384,7 @@ def _run_demos_export(args: argparse.Namespace) -> int:
         studio.datasets.export_dir(version, args.format, out)
     finally:
         studio.close()
-    print(
-        f"wrote dataset version {args.version} ({len(version.demo_ids)} demos, {args.format} format) to {out}"
-    )
+    print(f"wrote dataset version {args.version} ({len(version.demo_ids)} demos, {args.format} format) to {out}")
     return 0
 
 
@@ -397,6 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_serve(commands)
     _add_demos(commands)
     _add_openapi(commands)
+    _add_up(commands)
     return parser
 
 

@@ -82,9 +82,7 @@ class DatasetStore:
         self.library = library
 
     # -- selection ------------------------------------------------------------------------
-    def _resolve(
-        self, session: Session, demo_ids: Sequence[int] | None, demo_filter: DemoFilter | None
-    ) -> list[Demo]:
+    def _resolve(self, session: Session, demo_ids: Sequence[int] | None, demo_filter: DemoFilter | None) -> list[Demo]:
         if demo_filter is not None:
             selection = demo_filter.model_copy()
             if selection.status is None:
@@ -119,9 +117,7 @@ class DatasetStore:
             number=(newest or 0) + 1,
             demo_ids=[d.id for d in demos if d.id is not None],
             content_hash=content_hash(demos),
-            filter=None
-            if demo_filter is None
-            else demo_filter.model_dump(mode="json", exclude_defaults=True),
+            filter=None if demo_filter is None else demo_filter.model_dump(mode="json", exclude_defaults=True),
             note=note,
         )
         session.add(version)

@@ -254,9 +254,7 @@ def _episodes_table(items: Sequence[ExportItem], frames: dict[str, np.ndarray], 
         ("success", pa.bool_()),
     ]
     for name in _STATS_FEATURES:
-        schema_fields += [
-            (f"stats/{name}/{stat}", pa.list_(pa.float64())) for stat in ("mean", "std", "min", "max")
-        ]
+        schema_fields += [(f"stats/{name}/{stat}", pa.list_(pa.float64())) for stat in ("mean", "std", "min", "max")]
         schema_fields.append((f"stats/{name}/count", pa.list_(pa.int64())))
     return pa.Table.from_pylist(rows, schema=pa.schema(schema_fields))
 

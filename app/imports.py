@@ -182,8 +182,7 @@ def _dataset_root(dest: Path) -> Path:
         return entries[0]
     if (dest / "dataset_dict.json").is_file() or any((e / "dataset_dict.json").is_file() for e in entries):
         raise UploadError(
-            "the zip holds a DatasetDict (several splits); upload one split saved with "
-            "imitation.data.serialize.save"
+            "the zip holds a DatasetDict (several splits); upload one split saved with imitation.data.serialize.save"
         )
     raise UploadError(
         "the zip does not hold an imitation dataset: expected dataset_info.json and state.json "
@@ -236,11 +235,7 @@ def _load_table(root: Path) -> Any:
 def _list_depth(arrow_type: Any) -> tuple[int, Any]:
     """How many list levels wrap the leaf type, and the leaf type."""
     depth = 0
-    while (
-        pa.types.is_list(arrow_type)
-        or pa.types.is_large_list(arrow_type)
-        or pa.types.is_fixed_size_list(arrow_type)
-    ):
+    while pa.types.is_list(arrow_type) or pa.types.is_large_list(arrow_type) or pa.types.is_fixed_size_list(arrow_type):
         arrow_type = arrow_type.value_type
         depth += 1
     return depth, arrow_type
@@ -335,18 +330,14 @@ def _parse_info(text: str, index: int, step: int) -> dict[str, Any]:
         if isinstance(value, dict):
             for key, item in value.items():
                 if key.startswith("py/"):
-                    raise UploadError(
-                        f"{where} holds the jsonpickle tag {key!r}; only plain JSON infos are accepted"
-                    )
+                    raise UploadError(f"{where} holds the jsonpickle tag {key!r}; only plain JSON infos are accepted")
                 pending.append(item)
         elif isinstance(value, list):
             pending.extend(value)
     return info
 
 
-def _first_outside(
-    values: np.ndarray, low: np.ndarray | float, high: np.ndarray | float
-) -> tuple[int, int] | None:
+def _first_outside(values: np.ndarray, low: np.ndarray | float, high: np.ndarray | float) -> tuple[int, int] | None:
     """(step, field) of the first value outside [low, high], if any."""
     bad = np.argwhere((values < low) | (values > high))
     return (int(bad[0][0]), int(bad[0][1])) if len(bad) else None
@@ -361,9 +352,7 @@ def _trajectory(table: Any, index: int, task: str) -> Demonstration:
     rews = _vector(table.column("rews"), index, "rews")
     steps = len(acts)
     if obs.shape[1] != len(obs_fields):
-        raise UploadError(
-            f"{where}: obs has {obs.shape[1]} fields per step but the {task} task has {len(obs_fields)}"
-        )
+        raise UploadError(f"{where}: obs has {obs.shape[1]} fields per step but the {task} task has {len(obs_fields)}")
     if steps == 0:
         raise UploadError(f"{where}: has no actions (a trajectory needs at least one step)")
     if acts.shape[1] != len(act_fields):
@@ -380,9 +369,7 @@ def _trajectory(table: Any, index: int, task: str) -> Demonstration:
         if not np.isfinite(values).all():
             raise UploadError(f"{where}: {name} contain NaN or infinite values")
     low, high = observation_bounds(task)
-    outside = _first_outside(
-        obs, low.astype(np.float64) - OBS_BOUNDS_SLACK, high.astype(np.float64) + OBS_BOUNDS_SLACK
-    )
+    outside = _first_outside(obs, low.astype(np.float64) - OBS_BOUNDS_SLACK, high.astype(np.float64) + OBS_BOUNDS_SLACK)
     if outside is not None:
         step, field = outside
         raise UploadError(
@@ -393,9 +380,7 @@ def _trajectory(table: Any, index: int, task: str) -> Demonstration:
     if outside is not None:
         step, field = outside
         value = acts[step, field]
-        raise UploadError(
-            f"{where}: action {act_fields[field]!r} is {value:.6g} at step {step}, outside [-1, 1]"
-        )
+        raise UploadError(f"{where}: action {act_fields[field]!r} is {value:.6g} at step {step}, outside [-1, 1]")
     infos_value = table.column("infos")[index]
     if not infos_value.is_valid or infos_value.values.null_count:
         raise UploadError(f"{where}: infos are missing (null)")

@@ -405,8 +405,7 @@ class DemoLibrary:
             for version in session.exec(select(DatasetVersion)).all():
                 if demo_id in version.demo_ids:
                     raise ConflictError(
-                        f"demo {demo_id} is in dataset version {version.id}: "
-                        "purging it would change a frozen dataset"
+                        f"demo {demo_id} is in dataset version {version.id}: purging it would change a frozen dataset"
                     )
             path = self.file_of(demo) if demo.file_path else None
             session.delete(demo)

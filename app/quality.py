@@ -25,14 +25,11 @@ def compute_quality(demo: Demonstration, task: str, targets: FramingTargets | No
     targets = targets or FramingTargets()
     steps = len(demo)
     final = _final_framing(demo.infos)
-    positions = [
-        (info["robot"]["x"], info["robot"]["y"]) for info in demo.infos if isinstance(info.get("robot"), dict)
-    ]
+    positions = [(info["robot"]["x"], info["robot"]["y"]) for info in demo.infos if isinstance(info.get("robot"), dict)]
     path = float(sum(math.dist(a, b) for a, b in itertools.pairwise(positions)))
     fields = ACTION_FIELDS.get(task, tuple(f"action_{i}" for i in range(demo.acts.shape[1])))
     per_action = {
-        name: mean_squared_jerk(demo.acts[:, [i]].astype(np.float64), CONTROL_DT_S)
-        for i, name in enumerate(fields)
+        name: mean_squared_jerk(demo.acts[:, [i]].astype(np.float64), CONTROL_DT_S) for i, name in enumerate(fields)
     }
     success = bool(steps and demo.infos[-1].get("is_success", demo.infos[-1].get("outcome") == "success"))
     return DemoQuality(

@@ -26,8 +26,18 @@ if TYPE_CHECKING:
     from app.models import Demo
     from app.teleop.session import TeleopSession
 
-PATH_COLOURS = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
-                (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))  # fmt: skip
+PATH_COLOURS = (
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
+)
 """Matplotlib's tab10: one colour per demo, cycling."""
 SUBJECT_COLOUR = (219, 56, 26)
 ARROW_EVERY_S = 1.0
@@ -74,7 +84,7 @@ class StudioViewer:
             scene.add_box(
                 f"/stage/subject/part{index}",
                 color=SUBJECT_COLOUR,
-                dimensions=tuple(2 * e for e in box.half_extents_m),
+                dimensions=2 * np.asarray(box.half_extents_m),
                 position=box.centre_m,
             )
         scene.add_label("/stage/subject/label", "subject", position=(0.0, 0.0, 1.9))
@@ -85,7 +95,9 @@ class StudioViewer:
             x, y, _ = pose_on_arc(math.radians(bearing), cfg.starts.arc_radius_m, 0.0)
             scene.add_icosphere(f"/stage/starts/{name}", radius=0.12, color=(30, 30, 30), position=(x, y, 0.12))
             scene.add_label(f"/stage/starts/{name}/label", name, position=(x, y - 0.3, 0.3))
-        scene.add_light_hemisphere("/stage/light")
+        # Look at the stage from behind the start arc, as the paper's trajectory figure does.
+        self.server.initial_camera.position = (0.0, -13.0, 7.5)
+        self.server.initial_camera.look_at = (0.0, -3.5, 0.0)
 
     # -- demos ---------------------------------------------------------------------------
     def show_demos(self, demos: Sequence[tuple[Demo, Demonstration]]) -> None:
@@ -110,14 +122,20 @@ class StudioViewer:
         scene = self.server.scene
         points = np.column_stack([poses[:, :2], np.full(len(poses), 0.02)])
         segments = np.stack([points[:-1], points[1:]], axis=1)
-        nodes = [scene.add_line_segments(f"{name}/path", points=segments, colors=colour, thickness=0.03)]
-        step = max(1, int(round(ARROW_EVERY_S * self.config.control_hz)))
+        nodes: list[Any] = [scene.add_line_segments(f"{name}/path", points=segments, colors=colour, thickness=0.05)]
+        step = max(1, round(ARROW_EVERY_S * self.config.control_hz))
         heads = poses[::step]
         starts = np.column_stack([heads[:, :2], np.full(len(heads), 0.05)])
         tips = starts + 0.35 * np.column_stack([np.cos(heads[:, 2]), np.sin(heads[:, 2]), np.zeros(len(heads))])
         nodes.append(
-            scene.add_arrows(f"{name}/headings", points=np.stack([starts, tips], axis=1), colors=colour,
-                             shaft_radius=0.015, head_radius=0.04, head_length=0.08)  # fmt: skip
+            scene.add_arrows(
+                f"{name}/headings",
+                points=np.stack([starts, tips], axis=1),
+                colors=colour,
+                shaft_radius=0.015,
+                head_radius=0.04,
+                head_length=0.08,
+            )
         )
         nodes.append(scene.add_label(f"{name}/label", label, position=(poses[0, 0], poses[0, 1], 0.25)))
         return nodes
@@ -139,9 +157,12 @@ class StudioViewer:
                 self._robot = scene.add_box("/robot/base", color=(40, 40, 45), dimensions=(0.2, 0.15, 0.08))
                 camera = self.config.camera
                 self._frustum = scene.add_camera_frustum(
-                    "/robot/camera", fov=math.radians(camera.vertical_fov_deg), aspect=camera.aspect, scale=0.4,
+                    "/robot/camera",
+                    fov=math.radians(camera.vertical_fov_deg),
+                    aspect=camera.aspect,
+                    scale=0.4,
                     color=(0, 160, 255),
-                )  # fmt: skip
+                )
             self._robot.position = (robot["x"], robot["y"], 0.06)
             self._robot.wxyz = _yaw_wxyz(robot["yaw"])
             self._frustum.position = tuple(float(v) for v in pose.position)

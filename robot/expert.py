@@ -175,10 +175,7 @@ class ScriptedExpert:
         targets, errors = self._pd(seen, prev_errors, speed)
         if self.operator.noise_std > 0:
             shock = self.rng.standard_normal(noise.shape)
-            noise = (
-                self._noise_keep * noise
-                + self.operator.noise_std * math.sqrt(1 - self._noise_keep**2) * shock
-            )
+            noise = self._noise_keep * noise + self.operator.noise_std * math.sqrt(1 - self._noise_keep**2) * shock
             targets = targets + noise
         sticks = sticks + self._stick_follow * (np.clip(targets, -1, 1) - sticks)
         actions = np.clip(sticks, -1.0, 1.0).astype(np.float32)
@@ -206,9 +203,7 @@ class ScriptedExpert:
         return actions[0]
 
     # -- the controller ---------------------------------------------------------------
-    def _pd(
-        self, obs: np.ndarray, prev_errors: np.ndarray, speed: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _pd(self, obs: np.ndarray, prev_errors: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g, i = self.gains, self._idx
         x_error, y_error = obs[:, i["x_error"]], obs[:, i["y_error"]]
         area_error = obs[:, i["area_error"]]

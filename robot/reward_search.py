@@ -111,11 +111,7 @@ def collect_features(task: str, policy: str, episodes: int, seed: int) -> np.nda
 
 def search(episodes: int = 30, seed: int = 0) -> dict[str, Any]:
     """Run the policies once per task, score every grid point, and report the best."""
-    features = {
-        (task, policy): collect_features(task, policy, episodes, seed)
-        for task in TASKS
-        for policy in POLICIES
-    }
+    features = {(task, policy): collect_features(task, policy, episodes, seed) for task in TASKS for policy in POLICIES}
     names = list(GRID)
     best: list[tuple[tuple[float, float], dict[str, float]]] = []
     for values in itertools.product(*(GRID[n] for n in names)):
@@ -146,9 +142,7 @@ def _returns(features: np.ndarray, coefficients: dict[str, float]) -> np.ndarray
     return features @ weights
 
 
-def _criterion(
-    features: dict[tuple[str, str], np.ndarray], coefficients: dict[str, float]
-) -> tuple[float, float]:
+def _criterion(features: dict[tuple[str, str], np.ndarray], coefficients: dict[str, float]) -> tuple[float, float]:
     """(worst pairwise AUC over RANKING, worst standardised gap over DENSE_PAIRS)."""
     worst_auc, worst_gap = np.inf, np.inf
     for task in TASKS:
@@ -189,14 +183,10 @@ def format_search(report: dict[str, Any]) -> str:
     ]
     for row in report["top"]:
         coefficients = {k: v for k, v in row.items() if k in GRID}
-        lines.append(
-            "  " + ", ".join(f"{k}={v:g}" for k, v in coefficients.items()) + "  " + _score_text(row)
-        )
+        lines.append("  " + ", ".join(f"{k}={v:g}" for k, v in coefficients.items()) + "  " + _score_text(row))
     lines.append("returns with the chosen coefficients (mean +- std):")
     for task, policies in report["returns_with_chosen"].items():
-        lines.append(
-            f"  {task:<5} " + "  ".join(f"{p} {v['mean']:.1f} +- {v['std']:.1f}" for p, v in policies.items())
-        )
+        lines.append(f"  {task:<5} " + "  ".join(f"{p} {v['mean']:.1f} +- {v['std']:.1f}" for p, v in policies.items()))
     return "\n".join(lines)
 
 

@@ -57,9 +57,7 @@ def test_sim_refuses_bad_arguments():
 
 @pytest.mark.parametrize("dynamics, sensor", [("bullet", "detector")])
 def test_sim_runs_with_other_dynamics_and_sensors(dynamics, sensor):
-    result = dolly(
-        "sim", "--start", "P1", "--episodes", "1", "--dynamics", dynamics, "--sensor", sensor, "--json"
-    )
+    result = dolly("sim", "--start", "P1", "--episodes", "1", "--dynamics", dynamics, "--sensor", sensor, "--json")
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary["dynamics"] == dynamics and summary["sensor"] == sensor
@@ -71,9 +69,7 @@ def test_bench_env_prints_every_figure_next_to_pendulum():
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     pairs = {(row["dynamics"], row["sensor"]) for row in report["env_steps"]}
-    assert pairs == {
-        (d, s) for d in ("kinematic", "bullet") for s in ("analytic", "segmentation", "detector")
-    }
+    assert pairs == {(d, s) for d in ("kinematic", "bullet") for s in ("analytic", "segmentation", "detector")}
     for row in report["env_steps"] + report["render"]:
         assert row["pendulum_steps_per_s"] > 0
     assert {(row["width"], row["height"]) for row in report["render"]} == {(120, 80), (320, 240)}
@@ -123,3 +119,11 @@ def test_demos_seed_list_export_import_round_trip(tmp_path, monkeypatch):
     assert "imported 3 full demos" in imported.stdout
     listed = json.loads(dolly("demos", "list", "--tag", "round-trip", "--json").stdout)
     assert listed["total"] == 3 and all(item["source"] == "imported" for item in listed["items"])
+
+
+def test_bench_teleop_reports_fps_and_latency_next_to_the_socket_round_trip():
+    result = dolly("bench", "teleop", "--seconds", "2")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["frames"] > 20 and report["fps"] > 0
+    assert report["latency_ms"]["samples"] > 20 and report["baseline_round_trip_ms"]["samples"] >= 1

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
 
 from fastapi import FastAPI, Request
-from fastapi.responses import JSONResponse
+from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
 
 from app.api.routes import datasets, demos, health, teleop, viewer
 from app.core.config import Settings, get_settings
@@ -51,4 +53,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(datasets.router, prefix="/api")
     app.include_router(viewer.router, prefix="/api")
     app.include_router(teleop.router)
+    _serve_frontend(app, settings.frontend_dir)
     return app
+
+
+FRONTEND_MISSING = """<!doctype html><title>Dolly Studio</title>
+<h1>Dolly Studio</h1><p>The browser UI is not built. Run <code>make run</code> (or
+<code>npm ci && npm run build</code> in <code>frontend/</code>). The API is at
+<a href="/docs">/docs</a>.</p>"""
+
+
+def _serve_frontend(app: FastAPI, folder: Path) -> None:
+    """The built UI at `/`, after every API route (which therefore take precedence)."""
+    if (folder / "index.html").is_file():
+        app.mount("/", StaticFiles(directory=folder, html=True), name="frontend")
+        return
+
+    @app.get("/", include_in_schema=False)
+    def frontend_missing() -> HTMLResponse:
+        return HTMLResponse(FRONTEND_MISSING)

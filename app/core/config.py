@@ -44,6 +44,10 @@ class Settings(BaseSettings):
     """Largest accepted upload (dataset imports), in megabytes."""
     recorder_flush_steps: int = Field(default=30, ge=1)
     """A recording in progress is written to disk every this many steps (1 s at 30 Hz)."""
+    viewer_port: int = Field(default=8080, ge=1, le=65535)
+    """Port of the 3D viewer (viser) that `dolly up` starts beside the API."""
+    frontend_dir: Path = Path(__file__).resolve().parents[2] / "frontend" / "dist"
+    """The built browser UI, served at `/` (`make run` builds it)."""
     teleop_mapping: StickMapping = Field(default_factory=StickMapping)
     """Gamepad axes and buttons for teleop (JSON in `DOLLY_TELEOP_MAPPING`; see app/teleop/mapping.py)."""
 

@@ -72,9 +72,7 @@ class StopMessage(_Message):
 
 class SaveMessage(_Message):
     type: Literal["save"] = "save"
-    tags: list[Annotated[str, Field(min_length=1, max_length=64)]] = Field(
-        default_factory=list, max_length=50
-    )
+    tags: list[Annotated[str, Field(min_length=1, max_length=64)]] = Field(default_factory=list, max_length=50)
     notes: str = Field(default="", max_length=10_000)
     rating: int | None = Field(default=None, ge=1, le=5)
 

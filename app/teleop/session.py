@@ -92,11 +92,7 @@ class TeleopSession:
 
     def close(self) -> None:
         """End the session; a take in progress is kept as an incomplete demo."""
-        if (
-            self.recorder is not None
-            and self.state in ("recording", "paused", "stopped")
-            and self.recorder.length
-        ):
+        if self.recorder is not None and self.state in ("recording", "paused", "stopped") and self.recorder.length:
             self.recorder.flush()
             assert self.recorder.demo_id is not None
             self.library.mark_incomplete(self.recorder.demo_id)
@@ -116,15 +112,20 @@ class TeleopSession:
             return []
         if isinstance(message, p.PingMessage):
             return [p.Pong(t=message.t, server_time_s=self.clock())]
-        handler = {
-            p.ResetMessage: self._on_reset,
-            p.TaskMessage: self._on_task,
-            p.RecordMessage: self._on_record,
-            p.StopMessage: self._on_stop,
-            p.SaveMessage: self._on_save,
-            p.DiscardMessage: self._on_discard,
-        }[type(message)]
-        return handler(message)
+        match message:
+            case p.ResetMessage():
+                return self._on_reset(message)
+            case p.TaskMessage():
+                return self._on_task(message)
+            case p.RecordMessage():
+                return self._on_record(message)
+            case p.StopMessage():
+                return self._on_stop(message)
+            case p.SaveMessage():
+                return self._on_save(message)
+            case p.DiscardMessage():
+                return self._on_discard(message)
+        raise SessionError(f"unknown message {message!r}")
 
     def _require_not_recording(self, what: str) -> None:
         if self.state != "idle":
@@ -303,9 +304,7 @@ class TeleopSession:
         frame = np.zeros((FRAME_HEIGHT, FRAME_WIDTH, 3), dtype=np.uint8)
         frame[:camera_height] = view
         status = f"{self.task.upper()}  {self.start}  step {self.step_count}"
-        cv2.putText(
-            frame, status, (6, FRAME_HEIGHT - 9), cv2.FONT_HERSHEY_SIMPLEX, 0.38, HUD_COLOUR, 1, cv2.LINE_AA
-        )
+        cv2.putText(frame, status, (6, FRAME_HEIGHT - 9), cv2.FONT_HERSHEY_SIMPLEX, 0.38, HUD_COLOUR, 1, cv2.LINE_AA)
         if self.state in ("recording", "paused") and self.recorder is not None:
             label = f"REC {self._take_time(now):5.1f}s" if self.state == "recording" else "PAUSED"
             cv2.circle(frame, (FRAME_WIDTH - 92, FRAME_HEIGHT - 13), 5, REC_COLOUR, -1, cv2.LINE_AA)

@@ -30,9 +30,7 @@ def test_create_from_ids_answers_id_and_version(client, demo_ids):
 
 def test_create_from_a_filter(client, demo_ids):
     client.patch(f"/api/demos/{demo_ids[3]}", json={"excluded": True})
-    response = client.post(
-        "/api/datasets", json={"name": "warm", "filter": {"task": "base", "tag": ["warm"]}}
-    )
+    response = client.post("/api/datasets", json={"name": "warm", "filter": {"task": "base", "tag": ["warm"]}})
     body = response.json()
     version = client.get(f"/api/datasets/{body['id']}/versions/{body['version_id']}").json()
     assert version["demo_ids"] == [demo_ids[1]]  # the excluded warm demo stays out
@@ -71,11 +69,7 @@ def test_every_change_makes_a_new_immutable_version(client, demo_ids):
     dataset = created["id"]
     first = client.get(f"/api/datasets/{dataset}/versions/{created['version_id']}").json()
     changed = client.patch(f"/api/datasets/{dataset}", json={"add": [demo_ids[2]], "note": "one more"}).json()
-    assert (
-        changed["version"] == 2
-        and changed["demo_count"] == 3
-        and changed["version_id"] != created["version_id"]
-    )
+    assert changed["version"] == 2 and changed["demo_count"] == 3 and changed["version_id"] != created["version_id"]
     client.patch(f"/api/datasets/{dataset}", json={"remove": [demo_ids[0]]})
     client.patch(f"/api/datasets/{dataset}", json={"filter": {"task": "full"}})
     versions = client.get(f"/api/datasets/{dataset}/versions").json()
@@ -111,9 +105,7 @@ def test_export_imitation_loads_back_exactly_with_imitations_loader(client, stud
     from imitation.data import serialize
 
     created = client.post("/api/datasets", json={"name": "base", "demo_ids": demo_ids[:4]}).json()
-    response = client.get(
-        f"/api/datasets/{created['id']}/versions/{created['version_id']}/export?format=imitation"
-    )
+    response = client.get(f"/api/datasets/{created['id']}/versions/{created['version_id']}/export?format=imitation")
     assert response.status_code == 200 and response.headers["content-type"] == "application/zip"
     folder = tmp_path / "exported"
     zipfile.ZipFile(io.BytesIO(response.content)).extractall(folder)
@@ -130,9 +122,7 @@ def test_export_imitation_loads_back_exactly_with_imitations_loader(client, stud
 
 def test_export_lerobot_has_the_v3_layout_with_tags(client, demo_ids):
     created = client.post("/api/datasets", json={"name": "lr", "demo_ids": demo_ids[:3]}).json()
-    response = client.get(
-        f"/api/datasets/{created['id']}/versions/{created['version_id']}/export?format=lerobot"
-    )
+    response = client.get(f"/api/datasets/{created['id']}/versions/{created['version_id']}/export?format=lerobot")
     assert response.status_code == 200
     archive = zipfile.ZipFile(io.BytesIO(response.content))
     names = set(archive.namelist())

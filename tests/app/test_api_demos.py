@@ -84,13 +84,8 @@ def test_filters_narrow_the_list(client, library, query, expected):
 
 def test_created_range_excluded_and_outlier_filters(client, library):
     now = datetime.now(UTC)
-    assert (
-        len(ids(client.get("/api/demos", params={"created_after": (now - timedelta(hours=1)).isoformat()})))
-        == 7
-    )
-    assert (
-        ids(client.get("/api/demos", params={"created_before": (now - timedelta(hours=1)).isoformat()})) == []
-    )
+    assert len(ids(client.get("/api/demos", params={"created_after": (now - timedelta(hours=1)).isoformat()}))) == 7
+    assert ids(client.get("/api/demos", params={"created_before": (now - timedelta(hours=1)).isoformat()})) == []
     client.patch(f"/api/demos/{library[2]}", json={"excluded": True})
     assert ids(client.get("/api/demos?excluded=true")) == [library[2]]
     assert library[2] not in ids(client.get("/api/demos?excluded=false&limit=100"))
@@ -221,9 +216,7 @@ def test_purge_is_refused_for_a_demo_in_a_dataset(client, studio, library):
 
 
 def test_bulk_tag_and_exclude(client, library):
-    response = client.post(
-        "/api/demos/bulk/tags", json={"ids": library[:3], "add": ["batch"], "remove": ["warm"]}
-    )
+    response = client.post("/api/demos/bulk/tags", json={"ids": library[:3], "add": ["batch"], "remove": ["warm"]})
     assert response.json() == {"updated": 3}
     tagged = client.get("/api/demos?tag=batch&sort=id").json()["items"]
     assert [i["id"] for i in tagged] == library[:3]

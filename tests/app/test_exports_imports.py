@@ -106,9 +106,7 @@ def test_imitation_export_loads_back_exactly_in_imitation(
     ours_table = datasets.load_from_disk(str(out))
     reference_table = datasets.load_from_disk(str(tmp_path / "reference"))
     assert ours_table.features == reference_table.features
-    assert list(ours_table["infos"]) == list(
-        reference_table["infos"]
-    )  # the same jsonpickle text, step by step
+    assert list(ours_table["infos"]) == list(reference_table["infos"])  # the same jsonpickle text, step by step
     for (_, demonstration), trajectory, expected in zip(items, loaded, reference, strict=True):
         assert isinstance(trajectory, types.TrajectoryWithRew)
         for name in ("obs", "acts", "rews"):
@@ -118,9 +116,7 @@ def test_imitation_export_loads_back_exactly_in_imitation(
         # Exactly the recorded values: float32 obs and acts, rews cast to imitation's float32.
         np.testing.assert_array_equal(trajectory.obs.astype(np.float32), demonstration.obs)
         np.testing.assert_array_equal(trajectory.acts.astype(np.float32), demonstration.acts)
-        np.testing.assert_array_equal(
-            trajectory.rews.astype(np.float32), demonstration.rews.astype(np.float32)
-        )
+        np.testing.assert_array_equal(trajectory.rews.astype(np.float32), demonstration.rews.astype(np.float32))
         assert list(trajectory.infos) == demonstration.infos
         assert bool(trajectory.terminal) is demonstration.terminal
 
@@ -147,9 +143,7 @@ def test_imitation_export_refuses_mixed_tasks_and_a_used_folder(
 
 
 @pytest.mark.parametrize("task", ["base", "full"])
-def test_lerobot_export_layout_and_content(
-    recorded: dict[str, list[Item]], tmp_path: Path, task: str
-) -> None:
+def test_lerobot_export_layout_and_content(recorded: dict[str, list[Item]], tmp_path: Path, task: str) -> None:
     items = recorded[task]
     out = export_lerobot(items, tmp_path / "lerobot", fps=30)
     files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
@@ -244,9 +238,7 @@ def test_lerobot_export_refuses_mixed_tasks(recorded: dict[str, list[Item]], tmp
     assert not (tmp_path / "mixed").exists()
 
 
-def test_zip_directory_holds_the_files_relative_to_the_folder(
-    recorded: dict[str, list[Item]], tmp_path: Path
-) -> None:
+def test_zip_directory_holds_the_files_relative_to_the_folder(recorded: dict[str, list[Item]], tmp_path: Path) -> None:
     out = export_lerobot(recorded["base"], tmp_path / "lerobot")
     archive_path = zip_directory(out, tmp_path / "downloads" / "lerobot.zip")
     with zipfile.ZipFile(archive_path) as archive:
@@ -501,9 +493,7 @@ BAD_UPLOADS = [
     BadUpload("torch output format", _torch_format, "output format 'torch' is not supported"),
     BadUpload("missing column", _spoil(_drop_column("rews")), "lacks column.* rews"),
     BadUpload("empty dataset", _empty_dataset, "holds no trajectories"),
-    BadUpload(
-        "obs width matching no task", _spoil(_narrow_obs), "observations have 5 fields, which matches no task"
-    ),
+    BadUpload("obs width matching no task", _spoil(_narrow_obs), "observations have 5 fields, which matches no task"),
     BadUpload(
         "wrong task given",
         _spoil(lambda columns: None),

@@ -29,9 +29,7 @@ def drive(recorder: Recorder, task: str = "base", seed: int = 0, steps: int | No
     while steps is None or len(fed["acts"]) < steps:
         action = expert.act(obs)
         obs, reward, terminated, truncated, info = env.step(action)
-        recorder.add_step(
-            action, obs, reward, info, terminal=terminated, operator_input=[action[0], action[1], 1.0]
-        )
+        recorder.add_step(action, obs, reward, info, terminal=terminated, operator_input=[action[0], action[1], 1.0])
         for key, value in (("obs", obs), ("acts", action), ("rews", reward), ("infos", info)):
             fed[key].append(value)
         if terminated or truncated:

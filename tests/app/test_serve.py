@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from app.filters import DemoFilter
 from tests.test_cli import DOLLY
 
 
@@ -24,9 +25,7 @@ def free_port() -> int:
 
 def http(method: str, url: str, body: dict | None = None) -> tuple[int, dict]:
     data = None if body is None else json.dumps(body).encode()
-    request = urllib.request.Request(
-        url, data=data, method=method, headers={"Content-Type": "application/json"}
-    )
+    request = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
     try:
         with urllib.request.urlopen(request, timeout=10) as response:
             return response.status, json.loads(response.read() or b"null")
@@ -46,9 +45,7 @@ def server(tmp_path: Path):
         timeout=300,
     )
     assert seeded.returncode == 0, seeded.stderr
-    process = subprocess.Popen(
-        [DOLLY, "serve"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    process = subprocess.Popen([DOLLY, "serve"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
     while True:
@@ -100,3 +97,13 @@ def test_the_server_starts_without_importing_torch(tmp_path):
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"
+
+
+def test_an_empty_library_gets_sample_demos_once(studio):
+    from app.launcher import SAMPLE_DEMOS, seed_samples
+
+    assert seed_samples(studio) == sum(count for _, count in SAMPLE_DEMOS)
+    demos, total = studio.library.search(DemoFilter(tag=["sample"]), limit=100)
+    assert total == 10 and {d.task for d in demos} == {"base", "full"}
+    assert {d.start for d in demos} == {"P1", "P2", "P3", "P4", "P5"}
+    assert seed_samples(studio) == 0  # not again once the library has demos

@@ -44,9 +44,7 @@ def steady_state(dynamics, command: DriveCommand, seconds: float = 3.0) -> tuple
     return float(np.mean(speeds)), float(np.mean(yaw_rates))
 
 
-@pytest.mark.parametrize(
-    "speed, yaw_rate", [(0.4, 0.0), (0.3, 0.8), (0.0, 1.5), (0.5, -1.0), (0.2, 0.3), (0.1, -0.3)]
-)
+@pytest.mark.parametrize("speed, yaw_rate", [(0.4, 0.0), (0.3, 0.8), (0.0, 1.5), (0.5, -1.0), (0.2, 0.3), (0.1, -0.3)])
 def test_bullet_skid_steer_drives_at_the_commanded_speed_and_yaw_rate(bullet, speed, yaw_rate):
     measured_speed, measured_yaw_rate = steady_state(bullet, DriveCommand(speed, yaw_rate))
     assert measured_speed == pytest.approx(speed, abs=0.02)
@@ -110,9 +108,7 @@ def test_bullet_robot_stays_upright_on_its_wheels(make_env):
     world = env.dynamics.world
     for _ in range(600):
         obs, _, terminated, truncated, _ = env.step(expert.act(obs))
-        position, orientation = pybullet.getBasePositionAndOrientation(
-            world.robot_id, physicsClientId=world.client
-        )
+        position, orientation = pybullet.getBasePositionAndOrientation(world.robot_id, physicsClientId=world.client)
         roll, pitch, _ = pybullet.getEulerFromQuaternion(orientation)
         assert abs(position[2] - CONFIG.robot.wheel_radius_m) < 0.01
         assert abs(roll) < math.radians(3) and abs(pitch) < math.radians(5)

@@ -47,9 +47,7 @@ def random_poses_with_subject_in_frame(count: int, seed: int):
         pose = turret_camera_pose(x, y, yaw, pan, tilt, CONFIG.robot)
         framing = analytic.measure(pose, None, None)
         inside = framing.x_min > 0.5 and framing.y_min > 0.5
-        inside = (
-            inside and framing.x_max < FRAME_WIDTH_UNITS - 0.5 and framing.y_max < FRAME_HEIGHT_UNITS - 0.5
-        )
+        inside = inside and framing.x_max < FRAME_WIDTH_UNITS - 0.5 and framing.y_max < FRAME_HEIGHT_UNITS - 0.5
         if framing.visible and inside:
             poses.append((pose, framing))
     return poses

@@ -80,6 +80,4 @@ def export_version(
     path = studio.datasets.export_zip(version, format.value)
     name = studio.datasets.dataset_name(dataset_id)
     safe = "".join(c if c.isalnum() or c in "-_" else "-" for c in name)[:64] or "dataset"
-    return FileResponse(
-        path, media_type="application/zip", filename=f"{safe}-v{version.number}-{format.value}.zip"
-    )
+    return FileResponse(path, media_type="application/zip", filename=f"{safe}-v{version.number}-{format.value}.zip")

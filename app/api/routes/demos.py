@@ -94,16 +94,12 @@ async def import_demos(
     limit = studio.settings.max_upload_bytes
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > limit + 1024 * 1024:
-        raise HTTPException(
-            status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB"
-        )
+        raise HTTPException(status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB")
     content = bytearray()
     while chunk := await file.read(1024 * 1024):
         content += chunk
         if len(content) > limit:
-            raise HTTPException(
-                status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB"
-            )
+            raise HTTPException(status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB")
     try:
         task_name, created = await run_in_threadpool(
             studio.library.import_upload, bytes(content), task, operator, tag or []

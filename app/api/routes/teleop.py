@@ -12,14 +12,17 @@ from __future__ import annotations
 import asyncio
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import anyio
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping
-from app.teleop.session import SessionError, TeleopSession
+
+if TYPE_CHECKING:
+    from app.teleop.session import TeleopSession
 
 router = APIRouter(tags=["teleop"])
 
@@ -59,6 +62,8 @@ async def teleop(websocket: WebSocket) -> None:
         await _send(websocket, p.Error(message="studio busy: another tab is driving the robot", about="connect"))
         await websocket.close(code=p.CLOSE_BUSY, reason="studio busy")
         return
+    from app.teleop.session import TeleopSession  # the simulator: loaded on the first drive, not at start
+
     loop = asyncio.get_running_loop()
     worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="teleop")
     session: TeleopSession | None = None
@@ -74,19 +79,25 @@ async def teleop(websocket: WebSocket) -> None:
     except WebSocketDisconnect:
         pass
     finally:
-        if session is not None:
-            await loop.run_in_executor(worker, session.close)
+        # A closing connection may arrive as a cancellation (anyio's is level-triggered):
+        # shield the clean-up so that a take in progress is kept and the robot is freed.
+        with anyio.CancelScope(shield=True):
+            if session is not None:
+                await loop.run_in_executor(worker, session.close)
         worker.shutdown(wait=False)
         hub.release()
 
 
 async def _receive_forever(websocket: WebSocket, session: TeleopSession, worker: ThreadPoolExecutor) -> None:
+    from app.teleop.session import SessionError
+
     loop = asyncio.get_running_loop()
     while True:
         event = await websocket.receive()
         if event["type"] == "websocket.disconnect":
             raise WebSocketDisconnect(event.get("code", 1000))
-        raw = event.get("text") if event.get("text") is not None else event.get("bytes") or b""
+        text = event.get("text")
+        raw: str | bytes = text if text is not None else (event.get("bytes") or b"")
         if len(raw) > p.MAX_MESSAGE_BYTES:
             await websocket.close(code=p.CLOSE_TOO_BIG, reason=f"message over {p.MAX_MESSAGE_BYTES} bytes")
             raise WebSocketDisconnect(p.CLOSE_TOO_BIG)

@@ -14,6 +14,8 @@ class ViewerInfo(BaseModel):
     available: bool
     """False when the studio runs without its 3D viewer (`dolly serve`)."""
     url: str | None
+    """As the studio binds it; a browser on another machine uses `port` on the host it used."""
+    port: int | None
     demo_ids: list[int]
 
 
@@ -28,8 +30,8 @@ class ViewerSelection(BaseModel):
 def viewer_info(studio: StudioDep) -> ViewerInfo:
     viewer = studio.viewer
     if viewer is None:
-        return ViewerInfo(available=False, url=None, demo_ids=[])
-    return ViewerInfo(available=True, url=viewer.url, demo_ids=viewer.demo_ids)
+        return ViewerInfo(available=False, url=None, port=None, demo_ids=[])
+    return ViewerInfo(available=True, url=viewer.url, port=viewer.port, demo_ids=viewer.demo_ids)
 
 
 @router.put("/selection", response_model=ViewerInfo)
@@ -40,4 +42,4 @@ def select_demos(studio: StudioDep, selection: ViewerSelection) -> ViewerInfo:
         raise HTTPException(status.HTTP_409_CONFLICT, "the 3D viewer is not running (start the studio with dolly up)")
     demos = [studio.library.get(demo_id) for demo_id in dict.fromkeys(selection.demo_ids)]
     viewer.show_demos([(demo, studio.library.load(demo)) for demo in demos])
-    return ViewerInfo(available=True, url=viewer.url, demo_ids=viewer.demo_ids)
+    return ViewerInfo(available=True, url=viewer.url, port=viewer.port, demo_ids=viewer.demo_ids)

@@ -33,9 +33,7 @@ def upgrade() -> None:
     op.create_table(
         "dataset_versions",
         sa.Column("id", sa.Integer(), primary_key=True),
-        sa.Column(
-            "dataset_id", sa.Integer(), sa.ForeignKey("datasets.id", ondelete="CASCADE"), nullable=False
-        ),
+        sa.Column("dataset_id", sa.Integer(), sa.ForeignKey("datasets.id", ondelete="CASCADE"), nullable=False),
         sa.Column("number", sa.Integer(), nullable=False),
         sa.Column("demo_ids", sa.JSON(), nullable=False),
         sa.Column("content_hash", sa.String(length=64), nullable=False),

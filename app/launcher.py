@@ -1,0 +1,75 @@
+"""`dolly up`: the whole studio on one machine.
+
+The API server (serving the built browser UI at `/`), the 3D viewer (viser) and, on
+first start with an empty library, a set of sample demos. Everything binds to
+127.0.0.1 by default; Ctrl-C stops it all (uvicorn's shutdown closes the viewer and
+the database, and a take in progress is kept as an incomplete demo).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+
+from app.core.config import Settings
+from app.filters import DemoFilter
+
+SAMPLE_DEMOS = (("base", 5), ("full", 5))
+"""(task, count) of the sample demos seeded into an empty library, from P1..P5."""
+
+
+def seed_samples(studio: object) -> int:
+    """Record the sample demos if the library has none yet; returns how many were made."""
+    from app.seeding import seed_demos
+    from app.studio import Studio
+
+    assert isinstance(studio, Studio)
+    _, total = studio.library.search(DemoFilter(), limit=1)
+    _, trashed = studio.library.search(DemoFilter(trash=True), limit=1)
+    if total or trashed:
+        return 0
+    made = 0
+    for task, count in SAMPLE_DEMOS:
+        demos = seed_demos(studio.library, task, count, diversity="high", seed=1000 * (made + 1))
+        studio.library.bulk_tag([d.id for d in demos if d.id is not None], ["sample"], [])
+        made += len(demos)
+    return made
+
+
+def run_studio(settings: Settings, with_viewer: bool = True, seed: bool = True) -> None:
+    import uvicorn
+
+    from app.api.main import create_app
+
+    settings.check_safe_to_serve()
+    app = create_app(settings)
+    studio = app.state.studio
+    if seed:
+        made = seed_samples(studio)
+        if made:
+            print(f"The library was empty: recorded {made} sample demos (tagged sample).", flush=True)
+    if with_viewer:
+        from app.viewer import StudioViewer
+
+        studio.viewer = StudioViewer(host=settings.host, port=settings.viewer_port)
+        app.state.teleop.on_tick = studio.viewer.follow
+    frontend = "" if (settings.frontend_dir / "index.html").is_file() else " (UI not built: run make run)"
+    print(f"\nDolly Studio is running: http://{settings.host}:{settings.port}/{frontend}", flush=True)
+    if studio.viewer is not None:
+        print(f"3D viewer: {studio.viewer.url}", flush=True)
+    print("Press Ctrl-C to stop.", flush=True)
+    server = uvicorn.Server(uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning"))
+
+    # Ctrl-C (or SIGTERM) asks the server to finish its requests and shut down cleanly.
+    # uvicorn would re-raise the signal afterwards as a KeyboardInterrupt traceback.
+    def stop(signum: int, frame: object) -> None:
+        server.should_exit = True
+
+    server.capture_signals = contextlib.nullcontext  # type: ignore[method-assign,assignment]
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        server.run()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    print("Dolly Studio stopped.", flush=True)

@@ -1,0 +1,85 @@
+import { useState } from "preact/hooks";
+import { parseTagList } from "../api/listQuery";
+
+export interface BulkHandlers {
+  addTags: (tags: string[]) => void;
+  removeTags: (tags: string[]) => void;
+  exclude: (excluded: boolean) => void;
+  viewIn3d: () => void;
+  makeDataset: (name: string) => void;
+  clearSelection: () => void;
+}
+
+export function BulkActions({
+  selected,
+  total,
+  busy,
+  handlers,
+}: {
+  selected: number;
+  /** Demos matching the current filter (what a dataset gets with nothing selected). */
+  total: number | null;
+  busy: boolean;
+  handlers: BulkHandlers;
+}) {
+  const [tagText, setTagText] = useState("");
+  const [name, setName] = useState("");
+  const tags = parseTagList(tagText);
+  const none = selected === 0;
+  return (
+    <section class="panel bulk" data-testid="bulk-actions">
+      <span data-testid="selection-count">{none ? "No demos selected" : `${selected} selected`}</span>
+      {!none && (
+        <button type="button" class="small" data-testid="clear-selection" onClick={handlers.clearSelection}>
+          clear
+        </button>
+      )}
+      <span class="group">
+        <input
+          data-testid="bulk-tag-input"
+          placeholder="tag, tag"
+          value={tagText}
+          aria-label="tags to add or remove"
+          onInput={(e) => setTagText(e.currentTarget.value)}
+        />
+        <button type="button" data-testid="bulk-add-tag" disabled={none || busy || tags.length === 0} onClick={() => handlers.addTags(tags)}>
+          Add tag
+        </button>
+        <button type="button" data-testid="bulk-remove-tag" disabled={none || busy || tags.length === 0} onClick={() => handlers.removeTags(tags)}>
+          Remove tag
+        </button>
+      </span>
+      <span class="group">
+        <button type="button" data-testid="bulk-exclude" disabled={none || busy} onClick={() => handlers.exclude(true)}>
+          Exclude
+        </button>
+        <button type="button" data-testid="bulk-include" disabled={none || busy} onClick={() => handlers.exclude(false)}>
+          Include
+        </button>
+      </span>
+      <button type="button" data-testid="view-3d-button" disabled={none || busy} onClick={handlers.viewIn3d}>
+        View in 3D
+      </button>
+      <span class="group">
+        <input
+          data-testid="dataset-name-input"
+          placeholder="dataset name"
+          maxLength={128}
+          value={name}
+          aria-label="dataset name"
+          onInput={(e) => setName(e.currentTarget.value)}
+        />
+        <button
+          type="button"
+          class="primary"
+          data-testid="make-dataset-button"
+          disabled={busy || name.trim() === ""}
+          onClick={() => handlers.makeDataset(name.trim())}
+          title={none ? "From every demo matching the current filter" : "From the selected demos"}
+        >
+          Make dataset {none ? `from filter${total !== null ? ` (${total})` : ""}` : `from ${selected}`}
+        </button>
+      </span>
+    </section>
+  );
+}

@@ -1,0 +1,164 @@
+import { useEffect, useState } from "preact/hooks";
+import { parseTagList } from "../api/listQuery";
+import { trajectoryUrl } from "../api/client";
+import type { Demo, DemoUpdate } from "../api/types";
+import { compact, num, shortDate } from "./format";
+
+export interface RowActions {
+  patch: (demo: Demo, changes: DemoUpdate) => void;
+  trash: (demo: Demo) => void;
+  restore: (demo: Demo) => void;
+  purge: (demo: Demo) => void;
+  keep: (demo: Demo) => void;
+  discard: (demo: Demo) => void;
+  open: (demo: Demo) => void;
+  select: (demo: Demo, selected: boolean) => void;
+}
+
+/** Clicks on the row's own controls must not also open the detail panel. */
+function fromControl(target: EventTarget | null): boolean {
+  return target instanceof Element && target.closest("input, select, button, a, textarea, label") !== null;
+}
+
+export function DemoRow({
+  demo,
+  selected,
+  active,
+  actions,
+}: {
+  demo: Demo;
+  selected: boolean;
+  active: boolean;
+  actions: RowActions;
+}) {
+  const trashed = demo.deleted_at !== null;
+  const tagsText = demo.tags.join(", ");
+  const [tags, setTags] = useState(tagsText);
+  useEffect(() => setTags(tagsText), [tagsText]);
+  const tagsDirty = tags !== tagsText && parseTagList(tags).join(", ") !== tagsText;
+  const saveTags = () => actions.patch(demo, { tags: parseTagList(tags) });
+  const classes = [demo.outlier ? "outlier" : "", demo.excluded ? "excluded" : "", active ? "active" : "", trashed ? "trashed" : ""]
+    .filter(Boolean)
+    .join(" ");
+
+  return (
+    <tr
+      data-testid="demo-row"
+      data-demo-id={demo.id}
+      class={classes}
+      onClick={(e) => {
+        if (!fromControl(e.target)) actions.open(demo);
+      }}
+    >
+      <td>
+        <input
+          type="checkbox"
+          data-testid="row-select"
+          aria-label={`select demo ${demo.id}`}
+          checked={selected}
+          onChange={(e) => actions.select(demo, e.currentTarget.checked)}
+        />
+      </td>
+      <td class="num">
+        {demo.id}
+        {demo.outlier && (
+          <span class="outlier-badge" data-testid="outlier-badge" title={`outlier: ${(demo.outlier_reasons ?? []).join(", ")}`}>
+            ⚠
+          </span>
+        )}
+        {demo.status !== "saved" && <span class={`status-badge ${demo.status}`}>{demo.status}</span>}
+      </td>
+      <td class="nowrap">{shortDate(demo.created_at)}</td>
+      <td>{demo.task}</td>
+      <td>{demo.start}</td>
+      <td>{demo.operator || <span class="muted">—</span>}</td>
+      <td class="tags-cell">
+        <input
+          data-testid="row-tags"
+          value={tags}
+          disabled={trashed}
+          aria-label={`tags of demo ${demo.id}`}
+          onInput={(e) => setTags(e.currentTarget.value)}
+          onKeyDown={(e) => {
+            if (e.key === "Enter") saveTags();
+            if (e.key === "Escape") setTags(tagsText);
+          }}
+        />
+        <button type="button" class="small" data-testid="row-tags-save" disabled={trashed || !tagsDirty} onClick={saveTags}>
+          Save
+        </button>
+      </td>
+      <td>
+        <select
+          data-testid="row-rating"
+          aria-label={`rating of demo ${demo.id}`}
+          value={demo.rating == null ? "" : String(demo.rating)}
+          disabled={trashed}
+          onChange={(e) => {
+            const value = e.currentTarget.value;
+            actions.patch(demo, { rating: value === "" ? null : Number(value) });
+          }}
+        >
+          <option value="">—</option>
+          {[1, 2, 3, 4, 5].map((r) => (
+            <option key={r} value={String(r)}>
+              {"★".repeat(r)}
+            </option>
+          ))}
+        </select>
+      </td>
+      <td class={demo.success ? "ok" : "bad"}>{demo.success ? "yes" : "no"}</td>
+      <td class="num">{demo.length}</td>
+      <td class="num">{num(demo.duration_s, 1)} s</td>
+      <td class="num">{num(demo.final_area_error)}</td>
+      <td class="num">{num(demo.final_x_error)}</td>
+      <td class="num">{num(demo.final_y_error)}</td>
+      <td class="num">{compact(demo.jerk)}</td>
+      <td class="num">{num(demo.path_length_m)} m</td>
+      <td>
+        <input
+          type="checkbox"
+          data-testid="row-excluded"
+          aria-label={`exclude demo ${demo.id} from datasets`}
+          checked={demo.excluded}
+          disabled={trashed}
+          onChange={(e) => actions.patch(demo, { excluded: e.currentTarget.checked })}
+        />
+      </td>
+      <td class="actions nowrap">
+        <button type="button" class="small" data-testid="row-play" onClick={() => actions.open(demo)} title="Open and play back">
+          ▶
+        </button>
+        {demo.status === "incomplete" && !trashed && (
+          <>
+            <button type="button" class="small" data-testid="row-keep" onClick={() => actions.keep(demo)} title="Save the steps recorded so far">
+              Keep
+            </button>
+            <button type="button" class="small danger" data-testid="row-discard" onClick={() => actions.discard(demo)}>
+              Discard
+            </button>
+          </>
+        )}
+        {trashed ? (
+          <>
+            <button type="button" class="small" data-testid="row-restore" onClick={() => actions.restore(demo)}>
+              Restore
+            </button>
+            <button type="button" class="small danger" data-testid="row-purge" onClick={() => actions.purge(demo)}>
+              Purge
+            </button>
+          </>
+        ) : (
+          <button type="button" class="small" data-testid="row-trash" onClick={() => actions.trash(demo)} title="Move to the trash">
+            🗑
+          </button>
+        )}
+        {demo.status === "saved" && (
+          <a class="small" href={trajectoryUrl(demo.id)} download data-testid="row-download" title="Download the demo file (.npz)">
+            ⤓
+          </a>
+        )}
+      </td>
+    </tr>
+  );
+}

@@ -1,0 +1,235 @@
+import { useEffect, useState } from "preact/hooks";
+import { CameraView } from "../components/CameraView";
+import { ConnectionStatus } from "../components/ConnectionStatus";
+import { FramingPlot } from "../components/FramingPlot";
+import { GamepadStatus, KeyboardHelp } from "../components/GamepadStatus";
+import { TelemetryReadout } from "../components/TelemetryReadout";
+import { teleop } from "../teleop/client";
+import { controlsEnabled } from "../teleop/controls";
+import { DEFAULT_DEADZONE } from "../teleop/gamepad";
+import { STARTS, TASKS, type Start, encodeRecord, encodeSave, isStart, isTask } from "../teleop/protocol";
+import { useTeleop } from "../teleop/useTeleop";
+
+const OPERATOR_KEY = "dolly.operator";
+
+function storedOperator(): string {
+  try {
+    return localStorage.getItem(OPERATOR_KEY) ?? "";
+  } catch {
+    return "";
+  }
+}
+
+export function CapturePage() {
+  const state = useTeleop();
+  const { connection, telemetry, hello } = state;
+  const connected = connection.kind === "connected";
+  const recording = connected ? telemetry?.recording : undefined;
+  const enabled = controlsEnabled(recording?.state, { connected, busy: state.pending !== null });
+
+  const [operator, setOperator] = useState(storedOperator);
+  const [tags, setTags] = useState("");
+  const [notes, setNotes] = useState("");
+  const [rating, setRating] = useState("");
+  const [start, setStart] = useState<Start>("P3");
+
+  useEffect(() => {
+    teleop.start();
+    teleop.setKeyboardActive(true);
+    return () => teleop.setKeyboardActive(false);
+  }, []);
+
+  // The server's start after (re)connecting is what the picker shows.
+  useEffect(() => {
+    if (hello && isStart(hello.start)) setStart(hello.start);
+  }, [hello]);
+
+  // A saved take's form is cleared for the next one; a failed save keeps it to retry.
+  useEffect(() => {
+    if (state.saveStatus?.startsWith("Saved")) {
+      setTags("");
+      setNotes("");
+      setRating("");
+    }
+  }, [state.saveStatus]);
+
+  const task = telemetry?.task ?? hello?.task ?? "base";
+  const deadzone = typeof hello?.mapping["deadzone"] === "number" ? hello.mapping["deadzone"] : DEFAULT_DEADZONE;
+
+  const onSave = () => {
+    const message = encodeSave({ tags, notes, rating });
+    if (!message.ok) teleop.showError(message.error);
+    else teleop.command(message.value);
+  };
+  const onOperator = (value: string) => {
+    setOperator(value);
+    try {
+      localStorage.setItem(OPERATOR_KEY, value);
+    } catch {
+      // private mode: just not remembered
+    }
+  };
+
+  return (
+    <div class="capture">
+      <ConnectionStatus state={connection} rttMs={state.rttMs} onRetry={() => teleop.retryNow()} />
+      {state.padLost && (
+        <div class="banner banner-lost" role="alert" data-testid="gamepad-lost">
+          Gamepad disconnected — recording paused, nothing is lost. Reconnect to resume.
+        </div>
+      )}
+      {state.interrupted && (
+        <div class="banner banner-lost" role="alert" data-testid="take-interrupted">
+          {state.interrupted} <a href="#/library">Open the Library</a>
+        </div>
+      )}
+      <div class="capture-grid">
+        <div class="capture-main">
+          <CameraView live={connected && telemetry !== null} />
+          <FramingPlot />
+        </div>
+        <div class="capture-side">
+          <section class="panel take">
+            <h3>Take</h3>
+            <div class="rec-line">
+              <span
+                class={`rec-timer ${recording?.state ?? "idle"}`}
+                data-testid="recording-timer"
+                title={recording ? `${recording.steps} steps` : undefined}
+              >
+                REC {(recording?.duration_s ?? 0).toFixed(1)} s
+              </span>
+              <span class={`rec-state ${recording?.state ?? ""}`} data-testid="recording-state">
+                {recording?.state ?? (connected ? "idle" : "offline")}
+              </span>
+            </div>
+            <div class="row">
+              <label>
+                Task
+                <select
+                  data-testid="task-select"
+                  value={task}
+                  disabled={!enabled.setup}
+                  onChange={(e) => {
+                    const value = e.currentTarget.value;
+                    if (isTask(value)) teleop.command({ type: "task", task: value });
+                  }}
+                >
+                  {TASKS.map((t) => (
+                    <option key={t} value={t}>
+                      {t === "base" ? "Base (drive)" : "Full (drive + pan/tilt)"}
+                    </option>
+                  ))}
+                </select>
+              </label>
+              <label>
+                Start
+                <select
+                  data-testid="start-select"
+                  value={start}
+                  disabled={!enabled.setup}
+                  onChange={(e) => {
+                    const value = e.currentTarget.value;
+                    if (!isStart(value)) return;
+                    setStart(value);
+                    teleop.command({ type: "reset", start: value });
+                  }}
+                >
+                  {STARTS.map((s) => (
+                    <option key={s} value={s}>
+                      {s}
+                    </option>
+                  ))}
+                </select>
+              </label>
+              <button
+                type="button"
+                data-testid="reset-button"
+                disabled={!enabled.setup}
+                onClick={() => teleop.command({ type: "reset", start })}
+                title="Back to the chosen start"
+              >
+                Reset
+              </button>
+            </div>
+            <label>
+              Operator
+              <input
+                data-testid="operator-input"
+                value={operator}
+                maxLength={64}
+                placeholder="who is driving"
+                onInput={(e) => onOperator(e.currentTarget.value)}
+              />
+            </label>
+            <div class="row buttons">
+              <button
+                type="button"
+                class="record"
+                data-testid="record-button"
+                disabled={!enabled.record}
+                onClick={() => teleop.command(encodeRecord(operator))}
+              >
+                ● Record
+              </button>
+              <button type="button" data-testid="stop-button" disabled={!enabled.stop} onClick={() => teleop.command({ type: "stop" })}>
+                ■ Stop
+              </button>
+            </div>
+            <label>
+              <span>
+                Tags <span class="muted">(comma-separated)</span>
+              </span>
+              <input data-testid="tag-input" value={tags} placeholder="smooth, wide" onInput={(e) => setTags(e.currentTarget.value)} />
+            </label>
+            <label>
+              Notes
+              <textarea data-testid="notes-input" rows={2} value={notes} onInput={(e) => setNotes(e.currentTarget.value)} />
+            </label>
+            <label>
+              <span>
+                Rating <span class="muted">(1–5, or empty)</span>
+              </span>
+              <input
+                data-testid="rating-input"
+                type="number"
+                min={1}
+                max={5}
+                step={1}
+                value={rating}
+                onInput={(e) => setRating(e.currentTarget.value)}
+              />
+            </label>
+            <div class="row buttons">
+              <button type="button" class="primary" data-testid="save-button" disabled={!enabled.save} onClick={onSave}>
+                {state.pending === "save" ? "Saving…" : "Save"}
+              </button>
+              <button
+                type="button"
+                class="danger"
+                data-testid="discard-button"
+                disabled={!enabled.discard}
+                onClick={() => teleop.command({ type: "discard" })}
+              >
+                Discard
+              </button>
+            </div>
+            {state.saveStatus && (
+              <div class="notice ok" role="status" data-testid="save-status">
+                {state.saveStatus}
+              </div>
+            )}
+            {state.error && (
+              <div class="notice error" role="alert" data-testid="error-message">
+                {state.error}
+              </div>
+            )}
+          </section>
+          <GamepadStatus pad={state.pad} input={state.input} deadzone={deadzone} />
+          <TelemetryReadout telemetry={connected ? telemetry : null} />
+          <KeyboardHelp />
+        </div>
+      </div>
+    </div>
+  );
+}

@@ -1,0 +1,257 @@
+// The studio's teleop session as the UI sees it: one socket for the whole app (so
+// switching pages mid-take does not drop the take), the 60 Hz input loop that turns
+// the pad or keyboard into `input` messages, and the latest state for the pages.
+import { type PadState, readGamepad } from "./gamepad";
+import { INITIAL_TRACKING, type PadTracking, decideInput, sameInput, trackPad } from "./controller";
+import { type DriveKey, driveKeyOf, isEditableTarget, keysToAxes } from "./keyboard";
+import {
+  type ClientMessage,
+  type Hello,
+  type InputState,
+  type ServerMessage,
+  type Telemetry,
+  encodeInput,
+} from "./protocol";
+import { type ConnectionState, TeleopSocket, teleopUrl } from "./socket";
+
+/** Up to 60 input messages a second (the protocol's ceiling). */
+export const INPUT_PERIOD_MS = 1000 / 60;
+/** Resend an unchanged input this often: the server stops the robot on input older than 250 ms. */
+export const KEEPALIVE_MS = 50;
+export const PING_PERIOD_MS = 2000;
+/** How much framing history the live plot keeps. */
+export const HISTORY_MS = 10_000;
+
+export interface FramingSample {
+  /** performance.now() when it arrived: monotonic, unlike time_s which restarts on reset. */
+  at: number;
+  x: number;
+  y: number;
+  area: number;
+  visible: boolean;
+}
+
+export interface TeleopState {
+  connection: ConnectionState;
+  hello: Hello | null;
+  telemetry: Telemetry | null;
+  pad: PadState | null;
+  padLost: boolean;
+  /** What the input loop sends now. */
+  input: InputState | null;
+  keysHeld: boolean;
+  rttMs: number | null;
+  /** Outcome of the last save/discard ("Saved demo 12"), until the next action. */
+  saveStatus: string | null;
+  /** The last `error` reply, until the next action. */
+  error: string | null;
+  /** A save or discard is awaiting its reply. */
+  pending: "save" | "discard" | null;
+  /** The connection dropped during a take (the server kept it as an incomplete demo). */
+  interrupted: string | null;
+}
+
+export const INTERRUPTED_TEXT =
+  "The connection dropped during a take: the server kept it as an incomplete demo. Keep or discard it in the Library (status: incomplete).";
+/** Input display refreshes at most this often (a moving stick changes every poll). */
+const DISPLAY_PERIOD_MS = 33;
+
+type Listener = (state: TeleopState) => void;
+type FrameListener = (frame: Blob) => void;
+
+export class TeleopClient {
+  private state: TeleopState = {
+    connection: { kind: "connecting", attempt: 0, retrying: null },
+    hello: null,
+    telemetry: null,
+    pad: null,
+    padLost: false,
+    input: null,
+    keysHeld: false,
+    rttMs: null,
+    saveStatus: null,
+    error: null,
+    pending: null,
+    interrupted: null,
+  };
+  private lastDisplayAt = 0;
+  private readonly listeners = new Set<Listener>();
+  private readonly frameListeners = new Set<FrameListener>();
+  private readonly socket: TeleopSocket;
+  private readonly held = new Set<DriveKey>();
+  private tracking: PadTracking = INITIAL_TRACKING;
+  private lastSent: InputState | null = null;
+  private lastSentAt = 0;
+  private keyboardActive = false;
+  private started = false;
+  private timers: ReturnType<typeof setInterval>[] = [];
+  /** The live plot reads this directly (every frame), not through re-renders. */
+  readonly history: FramingSample[] = [];
+
+  constructor() {
+    this.socket = new TeleopSocket({
+      url: () => teleopUrl(location),
+      onStatus: (connection) => {
+        this.lastSent = null; // a new socket needs the current input at once
+        const take = this.state.telemetry?.recording.state;
+        const lostTake = this.state.connection.kind === "connected" && connection.kind !== "connected" && take !== undefined && take !== "idle";
+        this.update({
+          connection,
+          ...(connection.kind === "connected" ? {} : { pending: null }),
+          ...(lostTake ? { interrupted: INTERRUPTED_TEXT } : {}),
+        });
+      },
+      onMessage: (message) => this.receive(message),
+      onFrame: (frame) => this.frameListeners.forEach((listener) => listener(frame)),
+    });
+  }
+
+  getState(): TeleopState {
+    return this.state;
+  }
+
+  subscribe(listener: Listener): () => void {
+    this.listeners.add(listener);
+    return () => this.listeners.delete(listener);
+  }
+
+  onFrame(listener: FrameListener): () => void {
+    this.frameListeners.add(listener);
+    return () => this.frameListeners.delete(listener);
+  }
+
+  /** Connect (on the first visit to Capture) and start the input loop; idempotent. */
+  start(): void {
+    if (this.started) return;
+    this.started = true;
+    this.socket.start();
+    this.timers.push(setInterval(() => this.poll(), INPUT_PERIOD_MS));
+    this.timers.push(setInterval(() => this.socket.send({ type: "ping", t: performance.now() }), PING_PERIOD_MS));
+    window.addEventListener("keydown", this.onKeyDown);
+    window.addEventListener("keyup", this.onKeyUp);
+    // A key released while the window is unfocused never sends keyup: without this a
+    // held W would drive on forever after an alt-tab.
+    window.addEventListener("blur", this.releaseKeys);
+    document.addEventListener("visibilitychange", this.releaseKeys);
+  }
+
+  retryNow(): void {
+    this.socket.retryNow();
+  }
+
+  /** Keys drive the robot only while the Capture page is shown. */
+  setKeyboardActive(active: boolean): void {
+    this.keyboardActive = active;
+    if (!active) this.releaseKeys();
+  }
+
+  send(message: ClientMessage): boolean {
+    return this.socket.send(message);
+  }
+
+  /** Send a command the operator asked for, clearing the last notices first. */
+  command(message: ClientMessage): boolean {
+    const pending = message.type === "save" || message.type === "discard" ? message.type : null;
+    const sent = this.socket.send(message);
+    this.update({
+      saveStatus: null,
+      interrupted: null,
+      error: sent ? null : "Not connected: the command was not sent.",
+      pending: sent ? pending : null,
+    });
+    return sent;
+  }
+
+  showError(error: string): void {
+    this.update({ error, saveStatus: null });
+  }
+
+  private update(patch: Partial<TeleopState>): void {
+    this.state = { ...this.state, ...patch };
+    this.listeners.forEach((listener) => listener(this.state));
+  }
+
+  private receive(message: ServerMessage): void {
+    switch (message.type) {
+      case "hello":
+        this.update({ hello: message, telemetry: null });
+        break;
+      case "telemetry": {
+        const now = performance.now();
+        const { x, y, area, visible } = message.framing;
+        this.history.push({ at: now, x, y, area, visible });
+        while (this.history.length > 0 && (this.history[0]?.at ?? now) < now - HISTORY_MS) this.history.shift();
+        this.update({ telemetry: message });
+        break;
+      }
+      case "saved":
+        this.update({ saveStatus: `Saved demo ${message.demo_id}`, error: null, pending: null });
+        break;
+      case "discarded":
+        this.update({ saveStatus: "Take discarded", error: null, pending: null });
+        break;
+      case "error": {
+        if (message.about === "connect") break; // the busy banner says it
+        const text = message.about === "save" ? `Save failed: ${message.message.replace(/^save failed:\s*/i, "")}` : message.message;
+        this.update({ error: text, pending: null });
+        break;
+      }
+      case "pong":
+        this.update({ rttMs: Math.max(0, performance.now() - message.t) });
+        break;
+    }
+  }
+
+  private poll(): void {
+    const pad = readGamepad();
+    const recording = this.state.telemetry?.recording.state;
+    this.tracking = trackPad(this.tracking, pad, recording);
+    const keyAxes = keysToAxes(this.held);
+    const input = decideInput(pad, keyAxes, this.tracking);
+    const now = performance.now();
+    if (this.socket.connected && (!sameInput(this.lastSent, input) || now - this.lastSentAt >= KEEPALIVE_MS)) {
+      if (this.socket.send(encodeInput(input, now))) {
+        this.lastSent = input;
+        this.lastSentAt = now;
+      }
+    }
+    // Re-render only when something shown changed, and a moving stick at most ~30
+    // times a second; connecting, losing or switching a pad shows at once.
+    const keysHeld = this.held.size > 0;
+    const prev = this.state;
+    const urgent = prev.padLost !== this.tracking.lost || prev.keysHeld !== keysHeld || prev.pad?.id !== pad?.id;
+    const changed = urgent || !sameInput(prev.input, input) || (pad !== null && prev.pad !== null && !sameInput(asInput(prev.pad), asInput(pad)));
+    if (urgent || (changed && now - this.lastDisplayAt >= DISPLAY_PERIOD_MS)) {
+      this.lastDisplayAt = now;
+      this.update({ pad, padLost: this.tracking.lost, input, keysHeld });
+    }
+  }
+
+  private readonly onKeyDown = (event: KeyboardEvent): void => {
+    if (!this.keyboardActive || event.ctrlKey || event.metaKey || event.altKey) return;
+    if (isEditableTarget(event.target)) return;
+    const key = driveKeyOf(event);
+    if (!key) return;
+    event.preventDefault(); // arrows would scroll the page
+    this.held.add(key);
+    this.poll(); // react within this event, not on the next tick
+  };
+
+  private readonly onKeyUp = (event: KeyboardEvent): void => {
+    const key = driveKeyOf(event);
+    if (key && this.held.delete(key)) this.poll();
+  };
+
+  private readonly releaseKeys = (): void => {
+    if (this.held.size === 0) return;
+    this.held.clear();
+    this.poll();
+  };
+}
+
+function asInput(pad: PadState): InputState {
+  return { axes: pad.axes, buttons: pad.buttons, source: "gamepad", connected: true, pad: pad.id };
+}
+
+/** The app's one teleop client. */
+export const teleop = new TeleopClient();

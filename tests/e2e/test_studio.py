@@ -1,0 +1,189 @@
+"""The studio in the browser, as a filmmaker uses it: drive, record, save, curate.
+
+Runs the real `dolly up` on loopback and drives Debian's Chromium with Playwright.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import time
+import urllib.request
+
+import pytest
+
+from tests.e2e.conftest import screenshot
+from tests.test_cli import DOLLY
+
+pytestmark = pytest.mark.slow
+
+
+def api(studio, path: str) -> dict:
+    with urllib.request.urlopen(f"{studio.url}{path}", timeout=10) as response:
+        return json.loads(response.read())
+
+
+def eventually(check, timeout_s: float = 10.0) -> None:
+    """Poll `check()` until it is true (the UI writes to the API asynchronously)."""
+    deadline = time.monotonic() + timeout_s
+    while not check():
+        if time.monotonic() > deadline:
+            raise AssertionError("the change never reached the server")
+        time.sleep(0.1)
+
+
+def number(page, testid: str) -> float:
+    text = page.get_by_test_id(testid).inner_text()
+    match = re.search(r"-?\d+(\.\d+)?", text)
+    assert match, f"{testid} shows no number: {text!r}"
+    return float(match.group())
+
+
+def wait_for_number(page, testid: str, condition, timeout_s: float = 10.0) -> float:
+    deadline = page.evaluate("performance.now()") + timeout_s * 1000
+    while True:
+        value = number(page, testid)
+        if condition(value):
+            return value
+        if page.evaluate("performance.now()") > deadline:
+            raise AssertionError(f"{testid} stayed at {value}")
+        page.wait_for_timeout(100)
+
+
+def open_capture(page, studio) -> None:
+    from playwright.sync_api import expect
+
+    page.goto(f"{studio.url}/#/capture")
+    expect(page.get_by_test_id("connection-status")).to_have_text(re.compile("connected", re.I), timeout=20_000)
+    expect(page.get_by_test_id("camera-view")).to_have_attribute("src", re.compile("^blob:"), timeout=10_000)
+
+
+def record_a_take(page, drive, stop_driving, tag: str) -> int:
+    """Record about two seconds of driving, stop, save with `tag`; returns the demo id."""
+    from playwright.sync_api import expect
+
+    page.get_by_test_id("record-button").click()
+    expect(page.get_by_test_id("recording-state")).to_have_text("recording")
+    drive()
+    wait_for_number(page, "recording-timer", lambda s: s >= 2.0)
+    stop_driving()
+    page.get_by_test_id("stop-button").click()
+    expect(page.get_by_test_id("recording-state")).to_have_text("stopped")
+    page.get_by_test_id("tag-input").fill(f"{tag}, e2e")
+    page.get_by_test_id("notes-input").fill("recorded by the browser test")
+    page.get_by_test_id("save-button").click()
+    status = page.get_by_test_id("save-status")
+    expect(status).to_have_text(re.compile(r"Saved demo \d+"), timeout=10_000)
+    return int(re.search(r"\d+", status.inner_text()).group())
+
+
+def curate_in_the_library(page, studio, demo_id: int, tag: str, name: str) -> None:
+    """Find the demo by its tag, rate it, exclude it, trash and restore it."""
+    from playwright.sync_api import expect
+
+    page.get_by_test_id("nav-library").click()
+    page.get_by_test_id("demo-filter-tag").fill(tag)
+    rows = page.get_by_test_id("demo-row")
+    expect(rows).to_have_count(1, timeout=10_000)
+    row = page.locator(f'[data-testid="demo-row"][data-demo-id="{demo_id}"]')
+    expect(row.get_by_test_id("row-tags")).to_have_value(re.compile(re.escape(tag)))
+
+    row.get_by_test_id("row-rating").select_option("5")
+    eventually(lambda: api(studio, f"/api/demos/{demo_id}")["rating"] == 5)
+    row.get_by_test_id("row-excluded").check()
+    eventually(lambda: api(studio, f"/api/demos/{demo_id}")["excluded"] is True)
+    screenshot(page, f"library-{name}")
+
+    row.get_by_test_id("row-trash").click()
+    expect(rows).to_have_count(0, timeout=10_000)
+    assert api(studio, f"/api/demos/{demo_id}")["deleted_at"] is not None
+    page.get_by_test_id("demo-filter-trash").check()
+    expect(row).to_have_count(1, timeout=10_000)
+    row.get_by_test_id("row-restore").click()
+    expect(row).to_have_count(0, timeout=10_000)
+    page.get_by_test_id("demo-filter-trash").uncheck()
+    expect(row).to_have_count(1, timeout=10_000)
+    demo = api(studio, f"/api/demos/{demo_id}")
+    assert demo["deleted_at"] is None and demo["rating"] == 5 and demo["excluded"] is True
+
+
+def test_drive_record_and_curate_with_a_gamepad(page, studio_up):
+    from playwright.sync_api import expect
+
+    open_capture(page, studio_up)
+    status = page.get_by_test_id("gamepad-status")
+    expect(status).to_have_attribute("data-connected", "true")
+    expect(status).to_contain_text("Virtual Xbox Controller")
+
+    page.evaluate("window.__pad.set([0, -1, 0, 0], true)")  # left stick up, LB held
+    wait_for_number(page, "telemetry-speed", lambda v: v > 0.2)
+    expect(page.get_by_test_id("gamepad-axes")).to_contain_text("-1.00")
+    page.evaluate("window.__pad.set([0, -1, 0, 0], false)")  # dead-man released: the robot stops
+    wait_for_number(page, "telemetry-speed", lambda v: v < 0.05)
+    screenshot(page, "capture-gamepad")
+
+    def unplug_and_replug() -> None:
+        page.evaluate("window.__pad.set([0, -1, 0, 0], true)")
+        page.wait_for_timeout(800)
+        page.evaluate("window.__pad.plugged = false")
+        expect(page.get_by_test_id("gamepad-lost")).to_be_visible(timeout=5_000)
+        expect(page.get_by_test_id("recording-state")).to_have_text("paused")
+        page.evaluate("window.__pad.plugged = true")
+        expect(page.get_by_test_id("recording-state")).to_have_text("recording", timeout=5_000)
+
+    demo_id = record_a_take(
+        page, unplug_and_replug, lambda: page.evaluate("window.__pad.set([0, 0, 0, 0], true)"), "e2e-gamepad"
+    )
+    demo = api(studio_up, f"/api/demos/{demo_id}")
+    assert demo["status"] == "saved" and demo["source"] == "teleop" and demo["length"] >= 50
+    assert sorted(demo["tags"]) == ["e2e", "e2e-gamepad"] and demo["path_length_m"] > 0.3
+    curate_in_the_library(page, studio_up, demo_id, "e2e-gamepad", "gamepad")
+
+
+def test_drive_record_and_curate_with_the_keyboard(page, studio_up):
+    from playwright.sync_api import expect
+
+    page.add_init_script("window.__pad && (window.__pad.plugged = false)")
+    open_capture(page, studio_up)
+    expect(page.get_by_test_id("gamepad-status")).to_have_attribute("data-connected", "false")
+    expect(page.get_by_test_id("keyboard-help")).to_contain_text("W")
+
+    page.locator("body").click()
+    page.keyboard.down("w")
+    wait_for_number(page, "telemetry-speed", lambda v: v > 0.2)
+    page.keyboard.up("w")
+    wait_for_number(page, "telemetry-speed", lambda v: v < 0.05)
+    screenshot(page, "capture-keyboard")
+
+    demo_id = record_a_take(page, lambda: page.keyboard.down("w"), lambda: page.keyboard.up("w"), "e2e-keys")
+    assert api(studio_up, f"/api/demos/{demo_id}")["length"] >= 50
+    curate_in_the_library(page, studio_up, demo_id, "e2e-keys", "keyboard")
+
+
+def test_the_3d_page_embeds_the_viewer_with_the_selected_demos(page, studio_up):
+    from playwright.sync_api import expect
+
+    seeded = subprocess.run(
+        [DOLLY, "demos", "seed", "--task", "full", "--count", "2", "--diversity", "moderate"],
+        env={**os.environ, "DOLLY_DATA_DIR": str(studio_up.data_dir)},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert seeded.returncode == 0, seeded.stderr
+    demos = api(studio_up, "/api/demos?tag=diversity-moderate&limit=10")["items"]
+    page.goto(f"{studio_up.url}/#/library")
+    page.get_by_test_id("demo-filter-tag").fill("diversity-moderate")
+    expect(page.get_by_test_id("demo-row")).to_have_count(len(demos), timeout=10_000)
+    for checkbox in page.get_by_test_id("row-select").all():
+        checkbox.check()
+    page.get_by_test_id("view-3d-button").click()
+    frame = page.get_by_test_id("viewer-frame")
+    expect(frame).to_be_visible(timeout=10_000)
+    expect(frame).to_have_attribute("src", studio_up.viewer_url)
+    expect(page.get_by_test_id("viewer-demos")).to_contain_text(str(demos[0]["id"]))
+    assert sorted(api(studio_up, "/api/viewer")["demo_ids"]) == sorted(d["id"] for d in demos)
+    page.wait_for_timeout(1500)  # let viser draw
+    screenshot(page, "viewer")
