@@ -58,10 +58,9 @@ class Studio:
         self.url, self.viewer_url, self.data_dir = url, viewer_url, data_dir
 
 
-@pytest.fixture(scope="module")
-def studio_up(tmp_path_factory) -> Iterator[Studio]:
+def start_studio(data_dir: Path) -> tuple[subprocess.Popen[str], Studio]:
+    """`dolly up` on free loopback ports, once it answers."""
     assert UI_BUILT.exists(), "the UI is not built: run `make test` (it builds frontend/dist first)"
-    data_dir = tmp_path_factory.mktemp("studio") / "data"
     port, viewer_port = free_port(), free_port()
     env = {**os.environ, "DOLLY_DATA_DIR": str(data_dir)}
     process = subprocess.Popen(
@@ -82,14 +81,25 @@ def studio_up(tmp_path_factory) -> Iterator[Studio]:
                 process.kill()
                 raise AssertionError(f"dolly up did not start:\n{process.stdout.read()}") from None
             time.sleep(0.3)
-    yield Studio(url, f"http://127.0.0.1:{viewer_port}", data_dir)
-    process.send_signal(signal.SIGINT)  # Ctrl-C: a clean shutdown
+    return process, Studio(url, f"http://127.0.0.1:{viewer_port}", data_dir)
+
+
+def stop_studio(process: subprocess.Popen[str]) -> None:
+    """Ctrl-C, as a user stops it: the studio must shut down cleanly."""
+    process.send_signal(signal.SIGINT)
     try:
         process.wait(timeout=30)
     finally:
         if process.poll() is None:
             process.kill()
-    assert process.returncode == 0, process.stdout.read()
+    assert process.returncode == 0, process.stdout.read() if process.stdout else ""
+
+
+@pytest.fixture(scope="module")
+def studio_up(tmp_path_factory) -> Iterator[Studio]:
+    process, studio = start_studio(tmp_path_factory.mktemp("studio") / "data")
+    yield studio
+    stop_studio(process)
 
 
 @pytest.fixture(scope="module")

@@ -187,3 +187,34 @@ def test_the_3d_page_embeds_the_viewer_with_the_selected_demos(page, studio_up):
     assert sorted(api(studio_up, "/api/viewer")["demo_ids"]) == sorted(d["id"] for d in demos)
     page.wait_for_timeout(1500)  # let viser draw
     screenshot(page, "viewer")
+
+
+def test_the_page_says_when_the_server_is_unreachable_and_the_take_is_kept(browser, tmp_path):
+    from playwright.sync_api import expect
+
+    from tests.e2e.conftest import VIRTUAL_GAMEPAD, start_studio, stop_studio
+
+    process, studio = start_studio(tmp_path / "data")
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    context.add_init_script(VIRTUAL_GAMEPAD)
+    page = context.new_page()
+    try:
+        open_capture(page, studio)
+        page.get_by_test_id("record-button").click()
+        page.evaluate("window.__pad.set([0, -1, 0, 0], true)")
+        wait_for_number(page, "recording-timer", lambda s: s >= 1.5)
+        stop_studio(process)  # the studio goes away mid-take
+        expect(page.get_by_test_id("connection-status")).to_have_text(re.compile("unreachable", re.I), timeout=15_000)
+        expect(page.get_by_test_id("take-interrupted")).to_be_visible()
+        screenshot(page, "capture-unreachable")
+    finally:
+        context.close()
+        if process.poll() is None:
+            process.kill()
+    # The take was kept: the next start finds it as an incomplete demo.
+    process, studio = start_studio(tmp_path / "data")
+    try:
+        incomplete = api(studio, "/api/demos?status=incomplete")["items"]
+        assert len(incomplete) == 1 and incomplete[0]["length"] >= 30
+    finally:
+        stop_studio(process)
