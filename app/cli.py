@@ -157,6 +157,10 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     teleop.add_argument("--seconds", type=float, default=10.0)
     teleop.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     teleop.set_defaults(handler=_run_bench_teleop)
+    train = targets.add_parser("train", help="PPO and GAIL frames/s on DollyIn-Base-v0 vs PPO on Pendulum-v1")
+    train.add_argument("--steps", type=_positive_int, default=100_000, help="steps per measured run")
+    train.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
+    train.set_defaults(handler=_run_bench_train)
 
 
 def _run_bench_env(args: argparse.Namespace) -> int:
@@ -180,6 +184,14 @@ def _run_bench_teleop(args: argparse.Namespace) -> int:
 
     report = bench_teleop(seconds=args.seconds)
     print(format_teleop_report(report) if args.table else json.dumps(report, indent=2))
+    return 0
+
+
+def _run_bench_train(args: argparse.Namespace) -> int:
+    from worker.bench import bench_train, format_train_report
+
+    report = bench_train(steps=args.steps)
+    print(format_train_report(report) if args.table else json.dumps(report, indent=2))
     return 0
 
 
@@ -250,6 +262,7 @@ def _add_up(commands: argparse._SubParsersAction) -> None:
     up.add_argument("--viewer-port", type=int, help="3D viewer port (default DOLLY_VIEWER_PORT or 8080)")
     up.add_argument("--no-viewer", action="store_true", help="run without the 3D viewer")
     up.add_argument("--no-samples", action="store_true", help="do not seed sample demos into an empty library")
+    up.add_argument("--no-worker", action="store_true", help="run without a training worker")
     up.set_defaults(handler=_run_up)
 
 
@@ -258,7 +271,151 @@ def _run_up(args: argparse.Namespace) -> int:
     from app.launcher import run_studio
 
     overrides = {k: v for k, v in (("port", args.port), ("viewer_port", args.viewer_port)) if v is not None}
-    run_studio(Settings(**overrides), with_viewer=not args.no_viewer, seed=not args.no_samples)
+    run_studio(
+        Settings(**overrides), with_viewer=not args.no_viewer, seed=not args.no_samples, with_worker=not args.no_worker
+    )
+    return 0
+
+
+def _add_training(commands: argparse._SubParsersAction) -> None:
+    train = commands.add_parser(
+        "train",
+        help="queue a training job (a `dolly worker` runs it)",
+        description="Queue a training job; with --wait, follow it to the end and print the policy id.",
+    )
+    train.add_argument("--algo", choices=("gail", "ppo", "bc", "td3"), required=True)
+    train.add_argument("--task", choices=("base", "full"), required=True)
+    train.add_argument("--dataset", type=_positive_int, help="dataset version id (the demos of GAIL and BC)")
+    train.add_argument("--steps", type=_positive_int, help="env steps (default 1,000,000; presets set their own)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--preset", choices=("quick", "paper"))
+    train.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=JSON",
+        help="any other TrainConfig field, e.g. --set 'gail={\"bc_warm_start_epochs\": 10}'",
+    )
+    train.add_argument("--wait", action="store_true", help="follow the job's progress until it ends")
+    train.add_argument("--json", action="store_true", help="print the job (and its result) as JSON")
+    train.set_defaults(handler=_run_train)
+
+    worker = commands.add_parser("worker", help="run queued jobs (training, evaluation, experiments)")
+    worker.add_argument("--name", help="worker id (default host:pid)")
+    worker.add_argument("--max-jobs", type=_positive_int)
+    worker.add_argument(
+        "--exit-when-idle",
+        action="store_true",
+        help="stop once no job is queued or running (a running job may come back)",
+    )
+    worker.set_defaults(handler=_run_worker)
+
+    experiment = commands.add_parser("experiment", help="the paper's experiments")
+    kinds = experiment.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
+    paper = kinds.add_parser("paper", help="Table I and the learning curves (GAIL vs PPO vs BC vs TD3 vs expert)")
+    paper.add_argument("--task", choices=("base", "full"), required=True)
+    paper.add_argument("--steps", type=_positive_int, default=1_000_000, help="env steps per run")
+    paper.add_argument("--seeds", type=_positive_int, default=3)
+    paper.add_argument("--demos", type=_positive_int, default=25, help="demos per diversity level")
+    paper.add_argument("--algos", default="gail,ppo,bc,td3")
+    paper.add_argument("--eval-episodes", type=_positive_int, default=100)
+    paper.add_argument("--workers", type=_positive_int, default=2)
+    paper.add_argument(
+        "--set", action="append", default=[], metavar="FIELD=JSON", help="TrainConfig fields for every run"
+    )
+    paper.add_argument("--out", required=True, help="folder for the library, the table and the figures")
+    paper.set_defaults(handler=_run_experiment_paper)
+
+
+def _config_overrides(pairs: list[str]) -> dict[str, Any]:
+    overrides: dict[str, Any] = {}
+    for pair in pairs:
+        name, _, value = pair.partition("=")
+        if not name or not value:
+            raise ValueError(f"--set takes FIELD=JSON, got {pair!r}")
+        try:
+            overrides[name] = json.loads(value)
+        except json.JSONDecodeError:
+            overrides[name] = value
+    return overrides
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    import time
+
+    from app.job_queue import JobQueue
+    from app.jobs import JobRequest, submit_job
+
+    studio = _studio()
+    try:
+        request = JobRequest(
+            algo=args.algo,
+            task=args.task,
+            dataset_version=args.dataset,
+            total_timesteps=args.steps,
+            seed=args.seed,
+            preset=args.preset,
+            config=_config_overrides(args.set),
+        )
+        job = submit_job(studio, request)
+        if not args.json:
+            print(f"queued job {job.id}: {args.algo} on {args.task}, {job.config['total_timesteps']:,} steps")
+        job_id = job.id
+        assert job_id is not None
+        if args.wait:
+            queue = JobQueue(studio.db)
+            seen_log = 0
+            while job.status not in ("succeeded", "failed", "cancelled"):
+                time.sleep(1.0)
+                job = queue.get(job_id)
+                for line in queue.logs(job_id, seen_log):
+                    seen_log = line.id or seen_log
+                    if not args.json and line.level != "error":
+                        print(f"\r{line.message:<80}")
+                if not args.json:
+                    bar = "#" * int(30 * job.progress)
+                    print(
+                        f"\r[{bar:<30}] {job.progress:6.1%} {job.timesteps_done:>9,} steps  {job.status:<9}",
+                        end="",
+                        flush=True,
+                    )
+            if not args.json:
+                print()
+        if args.json:
+            print(json.dumps({"job_id": job.id, "status": job.status, "policy_id": job.policy_id, "error": job.error}))
+        elif args.wait:
+            print(f"policy {job.policy_id}" if job.policy_id else f"job {job.status}: {job.error or ''}")
+        return 0 if job.status != "failed" else 1
+    finally:
+        studio.close()
+
+
+def _run_worker(args: argparse.Namespace) -> int:
+    from app.core.config import Settings
+    from worker.runner import run_worker
+
+    run_worker(Settings(), worker_id=args.name, max_jobs=args.max_jobs, exit_when_idle=args.exit_when_idle)
+    return 0
+
+
+def _run_experiment_paper(args: argparse.Namespace) -> int:
+    import shlex
+    from pathlib import Path
+
+    from worker.experiments import ExperimentConfig, run_paper_experiment
+
+    config = ExperimentConfig(
+        task=args.task,
+        total_timesteps=args.steps,
+        seeds=args.seeds,
+        demos_per_level=args.demos,
+        algos=tuple(a.strip() for a in args.algos.split(",") if a.strip()),
+        eval_episodes=args.eval_episodes,
+        train_overrides=_config_overrides(args.set),
+    )
+    command = "dolly " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    report = run_paper_experiment(config, Path(args.out), workers=args.workers, command=command)
+    print(f"wrote {report}")
     return 0
 
 
@@ -433,6 +590,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demos(commands)
     _add_openapi(commands)
     _add_up(commands)
+    _add_training(commands)
     return parser
 
 

@@ -179,6 +179,7 @@ class DatasetStore:
             select(func.count()).select_from(DatasetVersion).where(DatasetVersion.dataset_id == dataset.id)
         ).one()
         assert newest.id is not None
+        tasks = session.exec(select(Demo.task).where(col(Demo.id).in_(newest.demo_ids)).distinct()).all()
         return DatasetPublic(
             id=dataset.id,
             name=dataset.name,
@@ -188,6 +189,7 @@ class DatasetStore:
             version=newest.number,
             demo_count=len(newest.demo_ids),
             versions=int(count),
+            tasks=sorted(tasks),
         )
 
     def page(self, limit: int = 100, offset: int = 0) -> tuple[list[DatasetPublic], int]:

@@ -1,7 +1,8 @@
 """`dolly up`: the whole studio on one machine.
 
-The API server (serving the built browser UI at `/`), the 3D viewer (viser) and, on
-first start with an empty library, a set of sample demos. Everything binds to
+The API server (serving the built browser UI at `/`), a training worker (its own
+process), the 3D viewer (viser) and, on first start with an empty library, a set of
+sample demos. Everything binds to
 127.0.0.1 by default; Ctrl-C stops it all (uvicorn's shutdown closes the viewer and
 the database, and a take in progress is kept as an incomplete demo).
 """
@@ -9,7 +10,10 @@ the database, and a take in progress is kept as an incomplete demo).
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
+import subprocess
+import sys
 
 from app.core.config import Settings
 from app.filters import DemoFilter
@@ -36,7 +40,15 @@ def seed_samples(studio: object) -> int:
     return made
 
 
-def run_studio(settings: Settings, with_viewer: bool = True, seed: bool = True) -> None:
+def start_worker(settings: Settings) -> subprocess.Popen[bytes]:
+    """A `dolly worker` process beside the server: training never runs in the server."""
+    env = {**os.environ, "DOLLY_DATA_DIR": str(settings.data_dir)}
+    if settings.database_url:
+        env["DOLLY_DATABASE_URL"] = settings.database_url
+    return subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--name", "studio-worker"], env=env)
+
+
+def run_studio(settings: Settings, with_viewer: bool = True, seed: bool = True, with_worker: bool = True) -> None:
     import uvicorn
 
     from app.api.main import create_app
@@ -53,6 +65,7 @@ def run_studio(settings: Settings, with_viewer: bool = True, seed: bool = True) 
 
         studio.viewer = StudioViewer(host=settings.host, port=settings.viewer_port)
         app.state.teleop.on_tick = studio.viewer.follow
+    worker = start_worker(settings) if with_worker else None
     frontend = "" if (settings.frontend_dir / "index.html").is_file() else " (UI not built: run make run)"
     print(f"\nDolly Studio is running: http://{settings.host}:{settings.port}/{frontend}", flush=True)
     if studio.viewer is not None:
@@ -72,4 +85,10 @@ def run_studio(settings: Settings, with_viewer: bool = True, seed: bool = True) 
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        if worker is not None:
+            worker.terminate()  # a job in progress goes back to the queue, checkpointed
+            try:
+                worker.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                worker.kill()
     print("Dolly Studio stopped.", flush=True)

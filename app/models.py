@@ -130,6 +130,90 @@ class DatasetVersion(SQLModel, table=True):
     dataset: Dataset = Relationship(back_populates="versions")
 
 
+class JobKind(StrEnum):
+    train = "train"
+    eval = "eval"
+    experiment = "experiment"
+
+
+class JobStatus(StrEnum):
+    queued = "queued"
+    running = "running"
+    succeeded = "succeeded"
+    failed = "failed"
+    cancelled = "cancelled"
+
+
+FINISHED_STATUSES = (JobStatus.succeeded.value, JobStatus.failed.value, JobStatus.cancelled.value)
+
+
+class Job(SQLModel, table=True):
+    """A unit of work for a worker: train a policy, evaluate one, or run an experiment."""
+
+    __tablename__ = "jobs"
+
+    id: int | None = Field(default=None, primary_key=True)
+    kind: str = Field(index=True, max_length=16)
+    config: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
+    """The job's frozen config (`worker.config`), as JSON: enough to run it again."""
+    status: str = Field(default=JobStatus.queued.value, index=True, max_length=16)
+    progress: float = 0.0
+    """0 to 1."""
+    timesteps_done: int = 0
+    created_at: datetime = Field(default_factory=utc_now, index=True)
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+    heartbeat_at: datetime | None = None
+    worker_id: str | None = Field(default=None, max_length=255)
+    attempts: int = 0
+    """How many times a worker started it (more than 1: it was resumed after a worker died)."""
+    cancel_requested: bool = False
+    error: str | None = Field(default=None, max_length=20_000)
+    artifacts: dict[str, Any] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
+    policy_id: int | None = Field(default=None, index=True)
+
+
+class JobMetric(SQLModel, table=True):
+    """One point of a job's learning curves (one row per report, every few thousand steps)."""
+
+    __tablename__ = "job_metrics"
+
+    id: int | None = Field(default=None, primary_key=True)
+    job_id: int = Field(foreign_key="jobs.id", index=True, ondelete="CASCADE")
+    timesteps: int
+    values: dict[str, float] = Field(sa_column=Column(JSON, nullable=False))
+    created_at: datetime = Field(default_factory=utc_now)
+
+
+class JobLog(SQLModel, table=True):
+    __tablename__ = "job_logs"
+
+    id: int | None = Field(default=None, primary_key=True)
+    job_id: int = Field(foreign_key="jobs.id", index=True, ondelete="CASCADE")
+    created_at: datetime = Field(default_factory=utc_now)
+    level: str = Field(default="info", max_length=16)
+    message: str = Field(max_length=20_000)
+
+
+class Policy(SQLModel, table=True):
+    """A trained policy with its evaluation and artifacts (SB3 zip, ONNX, contract)."""
+
+    __tablename__ = "policies"
+
+    id: int | None = Field(default=None, primary_key=True)
+    algo: str = Field(index=True, max_length=16)
+    task: str = Field(index=True, max_length=8)
+    dataset_version_id: int | None = Field(default=None, index=True)
+    job_id: int | None = Field(default=None, index=True)
+    seed: int = 0
+    total_timesteps: int = 0
+    metrics: dict[str, Any] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
+    """The evaluation of DESIGN.md ("Evaluation"): per start group and overall."""
+    artifacts: dict[str, Any] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
+    """File names (relative to the policy's folder) and their sha256s."""
+    created_at: datetime = Field(default_factory=utc_now, index=True)
+
+
 # -- API models -----------------------------------------------------------------------
 
 
@@ -221,6 +305,8 @@ class DatasetPublic(SQLModel):
     version: int
     demo_count: int
     versions: int
+    tasks: list[str]
+    """The tasks of the newest version's demos (one, for a dataset to train on)."""
 
 
 class DatasetList(SQLModel):

@@ -118,6 +118,18 @@ class StudioViewer:
                 assert demo.id is not None
                 self.demo_ids.append(demo.id)
 
+    def show_rollouts(self, label: str, traces: Sequence[Any]) -> None:
+        """Replace the drawn paths with a policy's rollouts (robot path and heading arrows)."""
+        with self._lock:
+            for node in self._demo_nodes:
+                node.remove()
+            self._demo_nodes = []
+            self.demo_ids = []
+            for index, trace in enumerate(traces):
+                poses = np.array([(i["robot"]["x"], i["robot"]["y"], i["robot"]["yaw"]) for i in trace.infos])
+                colour = PATH_COLOURS[index % len(PATH_COLOURS)]
+                self._demo_nodes += self._draw_path(f"/rollouts/{index}", poses, colour, f"{label} #{index + 1}")
+
     def _draw_path(self, name: str, poses: np.ndarray, colour: tuple[int, int, int], label: str) -> list[Any]:
         scene = self.server.scene
         points = np.column_stack([poses[:, :2], np.full(len(poses), 0.02)])

@@ -133,12 +133,17 @@ class AnalyticFraming(FramingSensor):
 
     def measure(self, pose: CameraPose, world: World | None, lighting: Lighting | None) -> Framing:
         points = self.camera.to_camera(self.corners, pose)
-        if points[:, 0].min() > self.near:
+        forward = points[:, 0]
+        if forward.max() <= self.near:
+            return NOT_VISIBLE  # wholly behind the camera
+        if forward.min() > self.near:
             xs, ys = self.camera.project(points)
             x_min, x_max, y_min, y_max = xs.min(), xs.max(), ys.min(), ys.max()
             if x_min >= 0 and y_min >= 0 and x_max <= FRAME_WIDTH_UNITS and y_max <= FRAME_HEIGHT_UNITS:
                 # The common case: the whole subject in front of the camera and in frame.
                 return Framing(True, float(x_min), float(y_min), float(x_max), float(y_max))
+            if x_max <= 0 or y_max <= 0 or x_min >= FRAME_WIDTH_UNITS or y_min >= FRAME_HEIGHT_UNITS:
+                return NOT_VISIBLE  # in front, but wholly beside the frame (the union's box misses it)
         return self._measure_clipped(points)
 
     def _measure_clipped(self, points: np.ndarray) -> Framing:

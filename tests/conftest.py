@@ -1,12 +1,16 @@
-"""Shared fixtures: envs that are always closed, whatever a test does."""
+"""Shared fixtures: envs that are always closed, and a studio on a real database in a
+temporary data folder."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
 
+from app.core.config import Settings
+from app.studio import Studio
 from robot.envs.dolly_in import DollyInEnv
 
 
@@ -23,3 +27,15 @@ def make_env() -> Iterator[Callable[..., DollyInEnv]]:
     yield factory
     for env in envs:
         env.close()
+
+
+@pytest.fixture
+def settings(tmp_path: Path) -> Settings:
+    return Settings(data_dir=tmp_path / "data")
+
+
+@pytest.fixture
+def studio(settings: Settings) -> Iterator[Studio]:
+    studio = Studio(settings)
+    yield studio
+    studio.close()

@@ -10,7 +10,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.api.routes import datasets, demos, health, teleop, viewer
+from app.api.routes import datasets, demos, health, jobs, policies, teleop, viewer
 from app.core.config import Settings, get_settings
 from app.demo_files import DemoFileError
 from app.library import ConflictError, NotFoundError
@@ -51,6 +51,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router, prefix="/api")
     app.include_router(demos.router, prefix="/api")
     app.include_router(datasets.router, prefix="/api")
+    app.include_router(jobs.router, prefix="/api")
+    app.include_router(policies.router, prefix="/api")
     app.include_router(viewer.router, prefix="/api")
     app.include_router(teleop.router)
     _serve_frontend(app, settings.frontend_dir)

@@ -44,6 +44,10 @@ class Settings(BaseSettings):
     """Largest accepted upload (dataset imports), in megabytes."""
     recorder_flush_steps: int = Field(default=30, ge=1)
     """A recording in progress is written to disk every this many steps (1 s at 30 Hz)."""
+    worker_heartbeat_s: float = Field(default=2.0, gt=0)
+    """How often a worker refreshes the heartbeat of the job it runs (and checks for cancel)."""
+    worker_stale_after_s: float = Field(default=30.0, gt=0)
+    """A running job whose heartbeat is older than this lost its worker and is queued again."""
     viewer_port: int = Field(default=8080, ge=1, le=65535)
     """Port of the 3D viewer (viser) that `dolly up` starts beside the API."""
     frontend_dir: Path = Path(__file__).resolve().parents[2] / "frontend" / "dist"

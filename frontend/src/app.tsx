@@ -2,6 +2,8 @@ import { useEffect, useState } from "preact/hooks";
 import { Nav } from "./components/Nav";
 import { CapturePage } from "./pages/CapturePage";
 import { LibraryPage } from "./pages/LibraryPage";
+import { PoliciesPage } from "./pages/PoliciesPage";
+import { TrainPage } from "./pages/TrainPage";
 import { ViewerPage } from "./pages/ViewerPage";
 import { type Route, parseRoute } from "./router";
 
@@ -18,6 +20,8 @@ export function App() {
       <main class={`page page-${route}`}>
         {route === "capture" && <CapturePage />}
         {route === "library" && <LibraryPage />}
+        {route === "train" && <TrainPage />}
+        {route === "policies" && <PoliciesPage />}
         {route === "3d" && <ViewerPage />}
       </main>
     </div>

@@ -45,6 +45,9 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         max_steps: episode limit in control steps (30 per second).
         render_mode: None or "rgb_array" (the camera view with the framing overlay).
         vary_lighting: draw the light of rendered images anew each episode.
+        info: "full" (default: framing, pose, turret, reward terms, outcome) or "minimal"
+            (outcome and success only, for learners that read nothing else: vectorised envs
+            copy every info every step).
         config: the whole task configuration, for experiments beyond the options above.
     """
 
@@ -60,6 +63,7 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         max_steps: int | None = None,
         render_mode: str | None = None,
         vary_lighting: bool = True,
+        info: str = "full",
         config: TaskConfig | None = None,
     ) -> None:
         self.task = validate_task(task)
@@ -73,6 +77,9 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.max_steps < 1:
             raise ValueError("max_steps must be at least 1")
         self.vary_lighting = vary_lighting
+        if info not in ("full", "minimal"):
+            raise ValueError(f"info must be 'full' or 'minimal', got {info!r}")
+        self.full_info = info == "full"
         self.full_control = self.task == "full"
 
         self.observation_space = observation_space(self.task)
@@ -254,6 +261,8 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         return np.clip(observation, self._obs_low, self._obs_high, out=observation)
 
     def _info(self, terms: dict[str, float]) -> dict[str, Any]:
+        if not self.full_info:
+            return {"outcome": self._outcome, "is_success": self._outcome == "success"}
         state = self.dynamics.state
         framing = self.framing
         assert self.start_pose is not None

@@ -7,14 +7,12 @@ saved afresh into each test's library (saving takes milliseconds, recording does
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
 from app.api.main import create_app
-from app.core.config import Settings
 from app.demo_files import Demonstration
 from app.models import Demo, DemoSource
 from app.studio import Studio
@@ -58,18 +56,6 @@ def expert_takes() -> dict[str, list[Demonstration]]:
         task: [record_expert(task, seed, start=("P1", "P3", "P5")[seed % 3]) for seed in range(6)]
         for task in ("base", "full")
     }
-
-
-@pytest.fixture
-def settings(tmp_path: Path) -> Settings:
-    return Settings(data_dir=tmp_path / "data")
-
-
-@pytest.fixture
-def studio(settings: Settings) -> Iterator[Studio]:
-    studio = Studio(settings)
-    yield studio
-    studio.close()
 
 
 @pytest.fixture

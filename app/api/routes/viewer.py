@@ -19,6 +19,25 @@ class ViewerInfo(BaseModel):
     demo_ids: list[int]
 
 
+class RolloutRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    policy_id: int = Field(ge=1)
+    starts: list[str] = Field(default_factory=lambda: ["left", "centre", "right"], min_length=1, max_length=10)
+    """One episode from each (left, centre, right, P1..P5, random)."""
+
+
+class RolloutSummary(BaseModel):
+    start: str
+    outcome: str
+    episode_return: float
+    length: int
+
+
+class ViewerRollouts(ViewerInfo):
+    rollouts: list[RolloutSummary]
+
+
 class ViewerSelection(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -43,3 +62,37 @@ def select_demos(studio: StudioDep, selection: ViewerSelection) -> ViewerInfo:
     demos = [studio.library.get(demo_id) for demo_id in dict.fromkeys(selection.demo_ids)]
     viewer.show_demos([(demo, studio.library.load(demo)) for demo in demos])
     return ViewerInfo(available=True, url=viewer.url, port=viewer.port, demo_ids=viewer.demo_ids)
+
+
+@router.put("/rollouts", response_model=ViewerRollouts)
+def show_rollouts(studio: StudioDep, request: RolloutRequest) -> ViewerRollouts:
+    """Run a policy (its ONNX file) from each start in the simulator and draw the paths."""
+    from app.policies import PolicyNotFoundError, PolicyRegistry
+    from app.rollouts import roll_out
+    from robot.starts import validate_start_spec
+
+    viewer = studio.viewer
+    if viewer is None:
+        raise HTTPException(status.HTTP_409_CONFLICT, "the 3D viewer is not running (start the studio with dolly up)")
+    registry = PolicyRegistry(studio.db)
+    try:
+        policy = registry.get(request.policy_id)
+        onnx = registry.artifact(request.policy_id, "onnx")
+        for start in request.starts:
+            validate_start_spec(start)
+    except PolicyNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+    except ValueError as error:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(error)) from error
+    episodes = roll_out(onnx, policy.task, request.starts)
+    viewer.show_rollouts(f"policy {policy.id} ({policy.algo})", [trace for _, trace in episodes])
+    return ViewerRollouts(
+        available=True,
+        url=viewer.url,
+        port=viewer.port,
+        demo_ids=viewer.demo_ids,
+        rollouts=[
+            RolloutSummary(start=r.start, outcome=r.outcome, episode_return=r.episode_return, length=r.length)
+            for r, _ in episodes
+        ],
+    )

@@ -16,3 +16,24 @@ export type TagMode = Schemas["TagMode"];
 
 /** The query parameters of GET /api/demos, exactly as the spec declares them. */
 export type DemoListQuery = NonNullable<paths["/api/demos"]["get"]["parameters"]["query"]>;
+
+export type DatasetList = Schemas["DatasetList"];
+export type Job = Schemas["JobPublic"];
+export type JobList = Schemas["JobList"];
+export type JobRequest = Schemas["JobRequest"];
+export type JobMetrics = Schemas["JobMetrics"];
+export type MetricPoint = Schemas["MetricPoint"];
+export type LogLine = Schemas["LogLine"];
+export type Policy = Schemas["PolicyPublic"];
+export type PolicyList = Schemas["PolicyList"];
+export type ViewerRollouts = Schemas["ViewerRollouts"];
+export type RolloutSummary = Schemas["RolloutSummary"];
+
+export type Algo = NonNullable<JobRequest["algo"]>;
+export type Task = NonNullable<JobRequest["task"]>;
+export type Preset = NonNullable<JobRequest["preset"]>;
+/** JobPublic.status is a plain string in the spec; these are the values the server uses. */
+export type JobStatus = "queued" | "running" | "succeeded" | "failed" | "cancelled";
+
+/** The query parameters of GET /api/policies. */
+export type PolicyListQuery = NonNullable<paths["/api/policies"]["get"]["parameters"]["query"]>;

@@ -2,12 +2,18 @@ import { useEffect, useState } from "preact/hooks";
 import { ApiError } from "../api/client";
 import { getViewer } from "../api/library";
 import type { ViewerInfo } from "../api/types";
+import { shownRollouts } from "../components/shownRollouts";
 
 /** The viewer on the host this page came from: the studio reports its bind address
  * (127.0.0.1), which is another machine's loopback when the studio is opened remotely. */
 export function viewerUrl(info: ViewerInfo, here: Location = location): string {
   if (info.port == null) return info.url ?? "";
   return `${here.protocol}//${here.hostname}:${info.port}`;
+}
+
+/** "left (P1)": the start asked for and the position it stands for. */
+function startName(asked: string | undefined, drawn: string): string {
+  return asked === undefined || asked === drawn ? drawn : `${asked} (${drawn})`;
 }
 
 export function ViewerPage() {
@@ -49,11 +55,28 @@ export function ViewerPage() {
       </div>
     );
   }
+  // Rollouts replace the drawn demos (and demos them), so with no demos drawn the
+  // rollouts the Policies page last sent are what the view shows.
+  const rollouts = info.demo_ids.length === 0 ? shownRollouts() : null;
   return (
     <div class="viewer">
-      <div class="viewer-bar muted" data-testid="viewer-demos">
-        {info.demo_ids.length > 0 ? `Showing demos ${info.demo_ids.join(", ")}` : "No demos selected: pick some in the Library and press “View in 3D”."}
-      </div>
+      {rollouts ? (
+        <div class="viewer-bar muted" data-testid="viewer-rollouts">
+          Rollouts of policy {rollouts.policy.id} ({rollouts.policy.algo}, {rollouts.policy.task}):{" "}
+          {rollouts.rollouts.map((r, i) => (
+            <span key={i} class="rollout">
+              #{i + 1} {startName(rollouts.starts[i], r.start)} <span class={`outcome-${r.outcome}`}>{r.outcome.replace(/_/g, " ")}</span>, return{" "}
+              {r.episode_return.toFixed(2)}, {r.length} steps{i < rollouts.rollouts.length - 1 ? " · " : ""}
+            </span>
+          ))}
+        </div>
+      ) : (
+        <div class="viewer-bar muted" data-testid="viewer-demos">
+          {info.demo_ids.length > 0
+            ? `Showing demos ${info.demo_ids.join(", ")}`
+            : "No demos selected: pick some in the Library and press “View in 3D”, or a policy's rollouts on the Policies page."}
+        </div>
+      )}
       <iframe data-testid="viewer-frame" src={viewerUrl(info)} title="3D viewer" allow="fullscreen" />
     </div>
   );

@@ -1,0 +1,133 @@
+"""/api/jobs: queue training and evaluation jobs, follow them, cancel them.
+
+The server only queues and reads: a `dolly worker` process claims and runs the jobs.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Path, Query, status
+from pydantic import BaseModel
+
+from app.api.deps import StudioDep
+from app.job_queue import JobConflictError, JobNotFoundError, JobQueue
+from app.jobs import JobRequest, submit_job
+from app.models import Job
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+
+JobId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a job's id")]
+
+
+class JobPublic(BaseModel):
+    id: int
+    kind: str
+    status: str
+    progress: float
+    timesteps_done: int
+    config: dict[str, Any]
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    heartbeat_at: datetime | None
+    worker_id: str | None
+    attempts: int
+    cancel_requested: bool
+    error: str | None
+    artifacts: dict[str, Any]
+    policy_id: int | None
+
+
+class JobList(BaseModel):
+    items: list[JobPublic]
+    total: int
+
+
+class MetricPoint(BaseModel):
+    timesteps: int
+    values: dict[str, float]
+    created_at: datetime
+
+
+class JobMetrics(BaseModel):
+    job_id: int
+    points: list[MetricPoint]
+
+
+class LogLine(BaseModel):
+    id: int
+    created_at: datetime
+    level: str
+    message: str
+
+
+def _public(job: Job) -> JobPublic:
+    return JobPublic.model_validate(job, from_attributes=True)
+
+
+def _queue(studio: Any) -> JobQueue:
+    return JobQueue(studio.db)
+
+
+@router.post("", response_model=JobPublic, status_code=status.HTTP_201_CREATED)
+def create_job(studio: StudioDep, request: JobRequest) -> JobPublic:
+    """Queue a job. A bad config, an unknown dataset version or a task the dataset's demos
+    do not match answers 4xx, and nothing is queued."""
+    try:
+        job = submit_job(studio, request)
+    except ValueError as error:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(error)) from error
+    return _public(job)
+
+
+@router.get("", response_model=JobList)
+def list_jobs(
+    studio: StudioDep,
+    status_filter: Annotated[
+        str | None, Query(alias="status", pattern="^(queued|running|succeeded|failed|cancelled)$")
+    ] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> JobList:
+    jobs, total = _queue(studio).page(status_filter, limit, offset)
+    return JobList(items=[_public(j) for j in jobs], total=total)
+
+
+@router.get("/{job_id}", response_model=JobPublic)
+def get_job(studio: StudioDep, job_id: JobId) -> JobPublic:
+    try:
+        return _public(_queue(studio).get(job_id))
+    except JobNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+
+
+@router.get("/{job_id}/metrics", response_model=JobMetrics)
+def get_metrics(studio: StudioDep, job_id: JobId) -> JobMetrics:
+    """The learning curve: mean return, success rate, fps and (GAIL) discriminator loss and accuracy."""
+    try:
+        points = _queue(studio).metrics(job_id)
+    except JobNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+    return JobMetrics(job_id=job_id, points=[MetricPoint.model_validate(p, from_attributes=True) for p in points])
+
+
+@router.get("/{job_id}/logs", response_model=list[LogLine])
+def get_logs(studio: StudioDep, job_id: JobId, after: Annotated[int, Query(ge=0)] = 0) -> list[LogLine]:
+    """The job's log, oldest first; `after` returns only lines after that id (for following it)."""
+    try:
+        return [LogLine.model_validate(line, from_attributes=True) for line in _queue(studio).logs(job_id, after)]
+    except JobNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+
+
+@router.post("/{job_id}/cancel", response_model=JobPublic)
+def cancel_job(studio: StudioDep, job_id: JobId) -> JobPublic:
+    """A queued job is cancelled at once; a running one stops at its worker's next check."""
+    try:
+        return _public(_queue(studio).cancel(job_id))
+    except JobNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+    except JobConflictError as error:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from error

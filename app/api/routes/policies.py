@@ -1,0 +1,90 @@
+"""/api/policies: the registry of trained policies, their metrics and artifacts."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Path, Query, status
+from fastapi.responses import FileResponse
+from pydantic import BaseModel
+
+from app.api.deps import StudioDep
+from app.models import Policy
+from app.policies import PolicyNotFoundError, PolicyRegistry
+
+router = APIRouter(prefix="/policies", tags=["policies"])
+
+PolicyId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a policy's id")]
+
+
+class PolicyPublic(BaseModel):
+    id: int
+    algo: str
+    task: str
+    dataset_version_id: int | None
+    job_id: int | None
+    seed: int
+    total_timesteps: int
+    metrics: dict[str, Any]
+    artifacts: dict[str, Any]
+    created_at: datetime
+
+
+class PolicyList(BaseModel):
+    items: list[PolicyPublic]
+    total: int
+
+
+def _public(policy: Policy) -> PolicyPublic:
+    return PolicyPublic.model_validate(policy, from_attributes=True)
+
+
+@router.get("", response_model=PolicyList)
+def list_policies(
+    studio: StudioDep,
+    task: Annotated[str | None, Query(pattern="^(base|full)$")] = None,
+    algo: Annotated[str | None, Query(pattern="^(gail|ppo|bc|td3)$")] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> PolicyList:
+    policies, total = PolicyRegistry(studio.db).page(task, algo, limit, offset)
+    return PolicyList(items=[_public(p) for p in policies], total=total)
+
+
+@router.get("/{policy_id}", response_model=PolicyPublic)
+def get_policy(studio: StudioDep, policy_id: PolicyId) -> PolicyPublic:
+    try:
+        return _public(PolicyRegistry(studio.db).get(policy_id))
+    except PolicyNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+
+
+def _artifact(studio: Any, policy_id: int, name: str, media_type: str) -> FileResponse:
+    registry = PolicyRegistry(studio.db)
+    try:
+        path = registry.artifact(policy_id, name)
+        sha = registry.get(policy_id).artifacts[name]["sha256"]
+    except PolicyNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+    return FileResponse(
+        path, media_type=media_type, filename=f"policy-{policy_id}-{path.name}", headers={"X-Content-SHA256": sha}
+    )
+
+
+@router.get("/{policy_id}/onnx", response_class=FileResponse)
+def get_onnx(studio: StudioDep, policy_id: PolicyId) -> FileResponse:
+    """The ONNX model: observations (float32, batch x fields) in, deterministic actions out."""
+    return _artifact(studio, policy_id, "onnx", "application/octet-stream")
+
+
+@router.get("/{policy_id}/contract", response_class=FileResponse)
+def get_contract(studio: StudioDep, policy_id: PolicyId) -> FileResponse:
+    """What a robot agent checks before running the policy: fields, units, limits, rate, sha256."""
+    return _artifact(studio, policy_id, "contract", "application/json")
+
+
+@router.get("/{policy_id}/model", response_class=FileResponse)
+def get_model(studio: StudioDep, policy_id: PolicyId) -> FileResponse:
+    """The SB3 zip (for further training or analysis; robots run the ONNX file)."""
+    return _artifact(studio, policy_id, "model", "application/zip")

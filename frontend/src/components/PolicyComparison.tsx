@@ -1,0 +1,54 @@
+import type { Policy } from "../api/types";
+import { comparisonRows } from "../training/comparison";
+
+/** The selected policies side by side, a column each, the best of each row marked. */
+export function PolicyComparison({ policies, onClose }: { policies: readonly Policy[]; onClose: () => void }) {
+  const rows = comparisonRows(policies);
+  return (
+    <section class="panel comparison" data-testid="policy-comparison">
+      <header>
+        <h3>Comparison of {policies.length} policies</h3>
+        <button type="button" class="small" data-testid="policy-comparison-close" onClick={onClose}>
+          Close
+        </button>
+      </header>
+      <div class="table-wrap">
+        <table class="demos compare">
+          <thead>
+            <tr>
+              <th />
+              {policies.map((p) => (
+                <th key={p.id} data-policy-id={p.id}>
+                  policy {p.id}
+                  <div class="muted small-text">
+                    {p.algo} · {p.task} · seed {p.seed}
+                  </div>
+                </th>
+              ))}
+            </tr>
+          </thead>
+          <tbody>
+            {rows.map((row, r) => {
+              const groupStart = row.group !== undefined && rows[r - 1]?.group !== row.group;
+              return (
+                <tr key={row.id} data-testid="comparison-row" data-metric={row.id} class={groupStart ? "group-start" : ""}>
+                  <th scope="row" title={row.better ? `${row.better} is better` : "no better direction"}>
+                    {row.label}
+                  </th>
+                  {row.values.map((value, i) => {
+                    const best = row.best.has(i);
+                    return (
+                      <td key={i} class={`num ${best ? "best" : ""}`} data-best={best ? "true" : undefined}>
+                        {value === null ? "—" : row.format(value)}
+                      </td>
+                    );
+                  })}
+                </tr>
+              );
+            })}
+          </tbody>
+        </table>
+      </div>
+    </section>
+  );
+}

@@ -1,0 +1,96 @@
+import { POLICY_FILES, policyFileUrl } from "../api/training";
+import type { Policy } from "../api/types";
+import { pct } from "../training/comparison";
+import { stepsLabel } from "../training/jobRequests";
+import { isEvaluated, metric, onnxParity, outcomesText } from "../training/policyMetrics";
+import { compact, num, shortDate } from "./format";
+
+export function PolicyRow({
+  policy,
+  selected,
+  highlighted,
+  busy,
+  onSelect,
+  onRollouts,
+}: {
+  policy: Policy;
+  selected: boolean;
+  /** The policy a link pointed at (a job's "policy N"). */
+  highlighted: boolean;
+  busy: boolean;
+  onSelect: (policy: Policy, selected: boolean) => void;
+  onRollouts: (policy: Policy) => void;
+}) {
+  const m = policy.metrics;
+  const success = metric(m, "success_rate");
+  const ret = metric(m, "mean_return");
+  const std = metric(m, "std_return");
+  const parity = onnxParity(m);
+  const evaluated = isEvaluated(m);
+  return (
+    <tr data-testid="policy-row" data-policy-id={policy.id} class={highlighted ? "active" : ""}>
+      <td>
+        <input
+          type="checkbox"
+          data-testid="policy-select"
+          aria-label={`select policy ${policy.id} to compare`}
+          checked={selected}
+          onChange={(e) => onSelect(policy, e.currentTarget.checked)}
+        />
+      </td>
+      <td class="num">{policy.id}</td>
+      <td>{policy.algo}</td>
+      <td>{policy.task}</td>
+      <td class="num">{policy.seed}</td>
+      <td class="num" title={policy.total_timesteps.toLocaleString("en-US")}>
+        {stepsLabel(policy.total_timesteps)}
+      </td>
+      <td class="num">{policy.dataset_version_id ?? "—"}</td>
+      <td class="num" data-testid="policy-success" title={outcomesText(m)}>
+        {success === null ? "—" : pct(success)}
+      </td>
+      <td class="num nowrap" data-testid="policy-return">
+        {ret === null ? "—" : `${num(ret, 2)} ± ${num(std, 2)}`}
+      </td>
+      <td class="num">{num(metric(m, "mean_final_area_error"), 2)}</td>
+      <td class="num">{num(metric(m, "mean_final_x_error"), 2)}</td>
+      <td class="num">{num(metric(m, "mean_final_y_error"), 2)}</td>
+      <td class="num">{compact(metric(m, "mean_jerk"))}</td>
+      <td class="num" title="max |ONNX − SB3| action difference on the export check">
+        {parity === null ? "—" : parity.toExponential(1)}
+      </td>
+      <td class="nowrap">
+        {shortDate(policy.created_at)}
+        {policy.job_id !== null && <span class="muted"> · job {policy.job_id}</span>}
+        {!evaluated && <span class="status-badge">not evaluated</span>}
+      </td>
+      <td class="nowrap">
+        <div class="downloads">
+          {POLICY_FILES.map((file) =>
+          file in policy.artifacts ? (
+            <a key={file} class="small" href={policyFileUrl(policy.id, file)} download data-testid={`policy-download-${file}`}>
+              {file}
+            </a>
+          ) : (
+            <span key={file} class="muted">
+              {file}
+            </span>
+          ),
+          )}
+        </div>
+      </td>
+      <td>
+        <button
+          type="button"
+          class="small"
+          data-testid="policy-rollouts"
+          disabled={busy || !("onnx" in policy.artifacts)}
+          title="run this policy from the left, centre and right starts and draw the paths in the 3D view"
+          onClick={() => onRollouts(policy)}
+        >
+          View rollouts in 3D
+        </button>
+      </td>
+    </tr>
+  );
+}

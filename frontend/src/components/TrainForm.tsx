@@ -1,0 +1,124 @@
+import type { Algo, Dataset, Task } from "../api/types";
+import { ALGOS, ALGO_LABELS, type SubmitMode, TASKS, type TrainForm as Form, needsDataset, presetLabel } from "../training/jobRequests";
+
+export function TrainForm({
+  form,
+  datasets,
+  datasetsError,
+  busy,
+  onChange,
+  onSubmit,
+}: {
+  form: Form;
+  /** Null while loading. */
+  datasets: Dataset[] | null;
+  datasetsError: string | null;
+  busy: boolean;
+  onChange: (form: Form) => void;
+  onSubmit: (mode: SubmitMode) => void;
+}) {
+  const set = <K extends keyof Form>(key: K, value: Form[K]) => onChange({ ...form, [key]: value });
+  const usesDataset = needsDataset(form.algo);
+  return (
+    <form
+      class="panel train-form"
+      data-testid="train-form"
+      onSubmit={(e) => {
+        e.preventDefault();
+        onSubmit("custom");
+      }}
+    >
+      <div class="row">
+        <label>
+          dataset
+          <select
+            data-testid="train-dataset"
+            value={form.datasetVersion === null ? "" : String(form.datasetVersion)}
+            disabled={!usesDataset}
+            title={usesDataset ? "the demonstrations to learn from" : `${ALGO_LABELS[form.algo]} learns from the handcrafted reward, not demos`}
+            onChange={(e) => set("datasetVersion", e.currentTarget.value === "" ? null : Number(e.currentTarget.value))}
+          >
+            <option value="">{datasets === null ? "loading…" : datasets.length === 0 ? "no datasets" : "choose a dataset"}</option>
+            {(datasets ?? []).map((d) => (
+              <option key={d.version_id} value={String(d.version_id)}>
+                {d.name} v{d.version} · {d.demo_count} demos (version id {d.version_id})
+              </option>
+            ))}
+          </select>
+        </label>
+        <label>
+          task
+          <select data-testid="train-task" value={form.task} onChange={(e) => set("task", e.currentTarget.value as Task)}>
+            {TASKS.map((t) => (
+              <option key={t} value={t}>
+                {t}
+              </option>
+            ))}
+          </select>
+        </label>
+        <label>
+          algorithm
+          <select data-testid="train-algo" value={form.algo} onChange={(e) => set("algo", e.currentTarget.value as Algo)}>
+            {ALGOS.map((a) => (
+              <option key={a} value={a}>
+                {ALGO_LABELS[a]}
+              </option>
+            ))}
+          </select>
+        </label>
+        <label>
+          seed
+          <input
+            data-testid="train-seed"
+            class="narrow"
+            inputMode="numeric"
+            value={form.seed}
+            onInput={(e) => set("seed", e.currentTarget.value)}
+          />
+        </label>
+        <label>
+          steps
+          <input
+            data-testid="train-steps"
+            class="narrow"
+            inputMode="numeric"
+            value={form.steps}
+            onInput={(e) => set("steps", e.currentTarget.value)}
+          />
+        </label>
+        <button type="submit" data-testid="train-submit" disabled={busy}>
+          Train ({form.steps.trim() || "?"} steps)
+        </button>
+      </div>
+      <div class="row buttons">
+        <button type="button" class="primary" data-testid="train-quick" disabled={busy} onClick={() => onSubmit("quick")}>
+          {presetLabel(form.algo, "quick")}
+        </button>
+        <button type="button" class="primary" data-testid="train-paper" disabled={busy} onClick={() => onSubmit("paper")}>
+          {presetLabel(form.algo, "paper")}
+        </button>
+      </div>
+      <details class="train-config">
+        <summary class="muted">more settings (TrainConfig JSON)</summary>
+        <textarea
+          data-testid="train-config"
+          rows={3}
+          spellcheck={false}
+          placeholder='{"gail": {"bc_warm_start_epochs": 10}, "eval": {"episodes": 40}}'
+          value={form.config}
+          onInput={(e) => set("config", e.currentTarget.value)}
+        />
+      </details>
+      {usesDataset && datasets !== null && datasets.length === 0 && (
+        <div class="muted" data-testid="train-no-datasets">
+          No datasets yet: pick or filter demos in the Library and press “Make dataset”.
+        </div>
+      )}
+      {datasetsError && (
+        <div class="notice error" role="alert" data-testid="train-datasets-error">
+          Could not load the datasets: {datasetsError}
+        </div>
+      )}
+    </form>
+  );
+}

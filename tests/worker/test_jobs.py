@@ -1,0 +1,163 @@
+"""Training jobs end to end: the REST API queues, a real `dolly worker` process trains."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import signal
+import time
+
+import numpy as np
+import onnxruntime
+import pytest
+
+from tests.worker.conftest import TINY, finished, wait_for_job
+
+
+def request(algo: str, versions: dict, task: str = "base", steps: int = 4096, **config) -> dict:
+    body = {
+        "kind": "train",
+        "algo": algo,
+        "task": task,
+        "total_timesteps": steps,
+        "seed": 1,
+        "config": {**TINY, **config},
+    }
+    if algo in ("gail", "bc"):
+        body["dataset_version"] = versions[task]
+    return body
+
+
+@pytest.mark.slow
+def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, start_worker):
+    _, versions = library_copy
+    jobs = {}
+    for algo in ("gail", "ppo", "bc"):
+        response = api.post("/api/jobs", json=request(algo, versions))
+        assert response.status_code == 201, response.text
+        assert response.json()["status"] == "queued"
+        jobs[algo] = response.json()["id"]
+    worker = start_worker("--exit-when-idle")
+    for algo, job_id in jobs.items():
+        job = wait_for_job(api, job_id, finished)
+        assert job["status"] == "succeeded", (algo, job["error"], api.get(f"/api/jobs/{job_id}/logs").json()[-3:])
+        assert job["attempts"] == 1 and job["progress"] == 1.0 and job["policy_id"]
+
+        policy = api.get(f"/api/policies/{job['policy_id']}").json()
+        assert (policy["algo"], policy["task"], policy["job_id"]) == (algo, "base", job_id)
+        overall = policy["metrics"]["overall"]
+        assert policy["metrics"]["episodes"] == 6 and len(overall["episode_returns"]) == 6
+        assert set(policy["metrics"]["by_start"]) == {"left", "centre", "right", "random"}
+        assert policy["metrics"]["onnx_parity_max_abs_error"] <= 1e-5
+
+        onnx = api.get(f"/api/policies/{policy['id']}/onnx")
+        assert hashlib.sha256(onnx.content).hexdigest() == onnx.headers["x-content-sha256"]
+        contract = api.get(f"/api/policies/{policy['id']}/contract").json()
+        assert contract["onnx"]["sha256"] == onnx.headers["x-content-sha256"]
+        assert contract["observation"]["fields"][:4] == ["x_error", "y_error", "area_error", "visible"]
+        assert contract["action"]["fields"] == ["throttle", "steering"] and contract["control_hz"] == 30
+
+        metrics = api.get(f"/api/jobs/{job_id}/metrics").json()["points"]
+        assert metrics, "the job reported no learning curve"
+        if algo == "gail":
+            assert "disc_loss" in metrics[-1]["values"] and "disc_acc" in metrics[-1]["values"]
+        logs = [line["message"] for line in api.get(f"/api/jobs/{job_id}/logs").json()]
+        assert any("ONNX parity" in line for line in logs)
+    worker.wait(timeout=60)
+    assert worker.returncode == 0
+
+
+def test_bad_configs_are_refused_and_nothing_is_queued(api, library_copy):
+    _, versions = library_copy
+    bad = [
+        ({"algo": "sac", "task": "base"}, 422),
+        ({"algo": "ppo", "task": "tracking"}, 422),
+        ({"algo": "gail", "task": "base"}, 422),  # GAIL needs demos
+        ({"algo": "gail", "task": "base", "dataset_version": 9999}, 404),
+        ({"algo": "bc", "task": "full", "dataset_version": versions["base"]}, 409),  # demos of another task
+        ({"algo": "ppo", "task": "base", "total_timesteps": 0}, 422),
+        ({"algo": "ppo", "task": "base", "config": {"learning_rat": 0.1}}, 422),
+        ({"algo": "ppo", "task": "base", "config": {"ppo": {"batch": 3}}}, 422),
+        ({"algo": "ppo", "task": "base", "colour": "red"}, 422),
+        ({"kind": "eval", "policy_id": 4242}, 404),
+    ]
+    for body, status in bad:
+        response = api.post("/api/jobs", json=body)
+        assert response.status_code == status, (body, response.text)
+        assert response.json()["detail"]
+    assert api.get("/api/jobs").json()["total"] == 0
+    assert api.get("/api/jobs/77").status_code == 404
+    assert api.post("/api/jobs/77/cancel").status_code == 404
+
+
+def test_cancel_a_queued_and_a_running_job(api, library_copy, start_worker):
+    _, versions = library_copy
+    queued = api.post("/api/jobs", json=request("ppo", versions, steps=10**6)).json()
+    cancelled = api.post(f"/api/jobs/{queued['id']}/cancel").json()
+    assert cancelled["status"] == "cancelled"
+    assert api.post(f"/api/jobs/{queued['id']}/cancel").status_code == 409  # finished already
+
+    running = api.post("/api/jobs", json=request("ppo", versions, steps=10**6)).json()
+    start_worker("--exit-when-idle")
+    wait_for_job(api, running["id"], lambda j: j["status"] == "running" and j["timesteps_done"] > 0)
+    api.post(f"/api/jobs/{running['id']}/cancel")
+    asked = time.monotonic()
+    job = wait_for_job(api, running["id"], finished, timeout_s=60)
+    assert job["status"] == "cancelled" and time.monotonic() - asked < 20
+    assert job["policy_id"] is None and api.get("/api/policies").json()["total"] == 0
+
+
+@pytest.mark.slow
+def test_a_job_whose_worker_is_killed_resumes_on_another_worker(api, library_copy, start_worker):
+    _, versions = library_copy
+    job = api.post("/api/jobs", json=request("ppo", versions, steps=30_000, checkpoint_every=4096)).json()
+    first = start_worker("--name", "first")
+    wait_for_job(api, job["id"], lambda j: j["timesteps_done"] >= 10_000)
+    first.send_signal(signal.SIGKILL)  # the machine dies mid-run
+    first.wait(timeout=30)
+    assert api.get(f"/api/jobs/{job['id']}").json()["status"] == "running"  # nobody knows yet
+
+    start_worker("--name", "second", "--exit-when-idle", DOLLY_WORKER_STALE_AFTER_S="2")
+    done = wait_for_job(api, job["id"], finished)
+    assert done["status"] == "succeeded" and done["attempts"] == 2 and done["worker_id"] == "second"
+    logs = [line["message"] for line in api.get(f"/api/jobs/{job['id']}/logs").json()]
+    assert any("stopped heartbeating: queued again" in line for line in logs)
+    resumed = [line for line in logs if "resumed from the checkpoint" in line]
+    assert resumed and int(resumed[0].split(" at ")[1].split()[0]) >= 8192
+    steps = [p["timesteps"] for p in api.get(f"/api/jobs/{job['id']}/metrics").json()["points"]]
+    assert steps[-1] >= 30_000
+
+
+@pytest.mark.slow
+def test_onnx_policy_matches_sb3_predict_on_1000_observations(api, library_copy, start_worker, tmp_path):
+    from stable_baselines3 import TD3
+
+    from worker.export import parity_observations
+
+    _, versions = library_copy
+    job = api.post(
+        "/api/jobs",
+        json=request("td3", versions, task="full", steps=1500, td3={"learning_starts": 500, "buffer_size": 5000}),
+    ).json()
+    start_worker("--exit-when-idle")
+    done = wait_for_job(api, job["id"], finished)
+    assert done["status"] == "succeeded", done["error"]
+    model = tmp_path / "model.zip"
+    model.write_bytes(api.get(f"/api/policies/{done['policy_id']}/model").content)
+    onnx = api.get(f"/api/policies/{done['policy_id']}/onnx").content
+    observations = parity_observations("full", 1000, seed=3)
+    session = onnxruntime.InferenceSession(onnx, providers=["CPUExecutionProvider"])
+    ours = session.run(["action"], {"obs": observations})[0]
+    theirs, _ = TD3.load(str(model), device="cpu").predict(observations, deterministic=True)
+    assert ours.shape == (1000, 4)
+    assert np.max(np.abs(ours - theirs)) <= 1e-5
+
+
+def test_the_expert_is_evaluated_the_same_way(api, start_worker):
+    job = api.post("/api/jobs", json={"kind": "eval", "task": "base", "config": {"eval": TINY["eval"]}}).json()
+    start_worker("--exit-when-idle")
+    done = wait_for_job(api, job["id"], finished)
+    assert done["status"] == "succeeded", done["error"]
+    metrics = done["artifacts"]["metrics"]
+    assert metrics["overall"]["success_rate"] == 1.0 and metrics["episodes"] == 6
+    json.dumps(metrics)  # stored as plain JSON

@@ -1,0 +1,72 @@
+"""The learners' building blocks: the fixed horizon for GAIL, the export, learning itself."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot.envs.dolly_in import DollyInEnv
+from worker.algorithms.horizon import ShotEndIsTruncation
+
+
+def drive_until_the_end(env, action) -> tuple[bool, bool, dict]:
+    env.reset(seed=0)
+    for _ in range(400):
+        _, _, terminated, truncated, info = env.step(np.array(action))
+        if terminated or truncated:
+            return terminated, truncated, info
+    raise AssertionError("the episode did not end")
+
+
+@pytest.mark.parametrize("failures_too", [True, False])
+def test_episode_ends_reach_gails_generator_as_truncations(failures_too):
+    env = ShotEndIsTruncation(DollyInEnv(task="base", start="P3"), failures_too=failures_too)
+    terminated, truncated, info = drive_until_the_end(env, [1.0, 0.0])  # straight in: the shot completes
+    assert info["outcome"] == "success" and truncated and not terminated
+    terminated, truncated, info = drive_until_the_end(env, [0.0, 1.0])  # spin: the subject is lost
+    assert info["outcome"] == "subject_lost"
+    assert (truncated, terminated) == ((True, False) if failures_too else (False, True))
+
+
+@pytest.mark.parametrize("algo", ["ppo", "td3", "bc"])
+def test_the_onnx_export_matches_sb3_predict(algo, tmp_path):
+    from stable_baselines3 import PPO, TD3
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from worker.export import export_onnx, parity_error, parity_observations
+
+    env = DollyInEnv(task="full")
+    if algo == "ppo":
+        policy = PPO("MlpPolicy", env, device="cpu").policy
+    elif algo == "td3":
+        policy = TD3("MlpPolicy", env, device="cpu").policy
+    else:
+        policy = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 1e-3)
+    path = export_onnx(policy, tmp_path / "policy.onnx")
+    assert parity_error(policy, path, parity_observations("full", 1000)) <= 1e-5
+
+
+@pytest.mark.slow
+def test_bc_from_expert_demos_beats_a_random_policy_by_a_clear_margin(demo_library, tmp_path):
+    """Learning really happens: 20 epochs of BC on 6 expert demos, scored on the handcrafted reward."""
+    from app.core.config import Settings
+    from app.studio import Studio
+    from worker.algorithms.bc import make_bc, make_policy
+    from worker.config import BCConfig, EvalConfig
+    from worker.evaluation import evaluate, sb3_policy_callable
+
+    data, versions = demo_library
+    studio = Studio(Settings(data_dir=data))
+    version = studio.datasets.version(versions["base"])
+    demos = [studio.library.load(d).to_imitation() for d in studio.datasets.demos_of(version)]
+    studio.close()
+    env = DollyInEnv(task="base")
+    policy = make_policy(env.observation_space, env.action_space, (64, 64), 1e-3)
+    make_bc(policy, demos, BCConfig(), seed=0).train(n_epochs=20, progress_bar=False, log_interval=10**9)
+    plan = EvalConfig(episodes=20, per_canonical_start=4)
+    learned = evaluate(lambda: sb3_policy_callable(policy), "base", plan)["overall"]
+    rng = np.random.default_rng(0)
+    random = evaluate(lambda: lambda obs, s, e: (rng.uniform(-1, 1, (len(obs), 2)), None), "base", plan)["overall"]
+    # Measured (docs/training.md): BC about 14 with most shots complete, random about -80 and none.
+    assert learned["mean_return"] > random["mean_return"] + 40
+    assert learned["success_rate"] >= 0.7 > random["success_rate"]

@@ -1,0 +1,55 @@
+"""How an episode's end reaches GAIL's generator: as a truncation, not a death.
+
+GAIL pays the generator a reward that the discriminator defines at every step, so the
+episode's end decides what the learner prefers, not the shot. Measured here (Base task,
+25 demos, 300k steps, docs/training.md):
+
+- imitation's reward -log(1 - D) >= 0 with episodes that end as the shot completes: the
+  learner is paid to never finish. Success rose to 88% by 90k steps, then fell to 16%
+  as episodes stretched to the 1,500-step limit; a BC warm start delayed it, no more.
+- a fixed horizon with an absorbing final frame (imitation's docs, DAC): the
+  discriminator told the learner's actions in the frozen frame from the operator's
+  resting sticks at once (accuracy 1.0); no shot completed by 300k steps.
+- the logit reward log D - log(1 - D) with ends as terminations: the opposite bias:
+  stretches of quitting at once (subject lost in 2 s) whenever the discriminator was
+  sure, before recovering.
+- the logit reward with every end a truncation (PPO bootstraps the value of the final
+  state, as if the episode went on): success 100% from 60k steps on and the expert's
+  return (14.9 vs 14.4) at 300k. This is the default.
+
+So the generator's envs report every end (shot complete, subject lost, too close, out
+of the arena) as a truncation: ending the episode neither pays nor costs by itself, and
+what the final state is worth comes from the discriminator's reward around it. The
+discriminator, its training and the evaluation (on the handcrafted reward) are
+untouched.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+
+
+class ShotEndIsTruncation(gym.Wrapper):
+    """Every end of an episode (or only a completed shot) reaches the learner as a truncation."""
+
+    def __init__(self, env: gym.Env, failures_too: bool = True) -> None:
+        super().__init__(env)
+        self.failures_too = failures_too
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if terminated and (self.failures_too or info.get("outcome") == "success"):
+            terminated, truncated = False, True
+        return obs, float(reward), terminated, truncated, info
+
+
+class TruncationWrapping:
+    """A picklable wrapper factory (subproc envs need one)."""
+
+    def __init__(self, failures_too: bool) -> None:
+        self.failures_too = failures_too
+
+    def __call__(self, env: gym.Env) -> ShotEndIsTruncation:
+        return ShotEndIsTruncation(env, self.failures_too)

@@ -1,0 +1,75 @@
+"""Evaluation as in the paper: 100 episodes, canonical left / centre / right and random starts.
+
+The policy acts deterministically; every method (and the scripted expert, for reference)
+is scored on the handcrafted reward with the metrics of DESIGN.md ("Evaluation"). The
+episodes have their own seeds, so two policies meet the same starts and light.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from robot.evaluation import EpisodeResult, PolicyCallable, run_episode, summarize
+from robot.starts import CANONICAL_STARTS
+from worker.config import EvalConfig
+
+
+def sb3_policy_callable(policy: Any) -> PolicyCallable:
+    """An SB3 policy as imitation's policy callable, acting deterministically."""
+
+    def act(obs: np.ndarray, state: Any, starts: Any) -> tuple[np.ndarray, Any]:
+        actions, _ = policy.predict(obs, deterministic=True)
+        return actions, None
+
+    return act
+
+
+def evaluation_plan(config: EvalConfig) -> list[tuple[str, int]]:
+    """(start, seed) of every episode: the canonical starts first, then random ones."""
+    plan = []
+    for index, (label, _) in enumerate(CANONICAL_STARTS.items()):
+        plan += [(label, config.seed + 1000 * index + i) for i in range(config.per_canonical_start)]
+    remaining = max(0, config.episodes - len(plan))
+    plan += [("random", config.seed + 5000 + i) for i in range(remaining)]
+    return plan[: config.episodes]
+
+
+def evaluate(
+    make_policy: Callable[[], PolicyCallable],
+    task: str,
+    config: EvalConfig | None = None,
+    dynamics: str = "kinematic",
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """The evaluation metrics: overall and per start group (left, centre, right, random)."""
+    from robot.envs.dolly_in import DollyInEnv
+
+    config = config or EvalConfig()
+    env = DollyInEnv(task=task, dynamics=dynamics)
+    plan = evaluation_plan(config)
+    groups: dict[str, list[EpisodeResult]] = {}
+    try:
+        for index, (start, seed) in enumerate(plan):
+            result, _ = run_episode(env, make_policy(), seed=seed, start=start)
+            groups.setdefault(start, []).append(result)
+            if progress is not None:
+                progress(index + 1, len(plan))
+    finally:
+        env.close()
+    every = [r for results in groups.values() for r in results]
+    metrics: dict[str, Any] = {
+        "overall": _summary(every),
+        "episodes": len(every),
+        "dynamics": dynamics,
+        "eval_seed": config.seed,
+    }
+    metrics["by_start"] = {start: _summary(results) for start, results in groups.items()}
+    return metrics
+
+
+def _summary(results: list[EpisodeResult]) -> dict[str, Any]:
+    """`summarize` plus every episode's return (tables pool them over seeds)."""
+    return {**summarize(results), "episode_returns": [r.episode_return for r in results]}

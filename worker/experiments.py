@@ -1,0 +1,388 @@
+"""The paper's experiments: Table I and the learning curves with three diversity levels.
+
+`dolly experiment paper --task T --steps N --seeds K --out DIR` builds its own library
+in `DIR/data` (25 scripted-expert demos per diversity level, as the paper's 25 joystick
+demos), queues one training job per (algorithm or diversity level, seed) plus an
+evaluation of the expert, runs them on `--workers` worker processes, and writes:
+
+- `DIR/results.md`: Table I (GAIL with high diversity vs PPO vs BC vs TD3 vs the expert,
+  mean +- std of the return over every evaluation episode of every seed) and the
+  framing errors, with the command, the budget and the wall time;
+- `DIR/learning_curves_<task>.png`: mean episodic (handcrafted) return vs steps, +-1 std
+  over seeds, for GAIL at low / moderate / high diversity and PPO, with the expert's
+  mean as a dashed line and its range as a band;
+- `DIR/results_<task>.json`: everything behind them.
+
+The same runs as an `experiment` job: its worker queues the child jobs and works on
+them itself (other workers may help), then writes the report into the job's folder.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.datasets import DatasetCreate
+from app.filters import DemoFilter
+from app.job_queue import JobQueue
+from app.jobs import JobRequest, submit_job
+from app.models import FINISHED_STATUSES, Job, JobKind, JobStatus
+from app.policies import PolicyRegistry
+from app.studio import Studio
+
+DIVERSITY_LEVELS = ("low", "moderate", "high")
+TABLE_ALGOS = ("gail", "ppo", "bc", "td3")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    task: str = "base"
+    total_timesteps: int = 1_000_000
+    """Per run (the paper: 1M). BC trains for its epochs instead."""
+    seeds: int = 3
+    demos_per_level: int = 25
+    algos: tuple[str, ...] = TABLE_ALGOS
+    diversity: tuple[str, ...] = DIVERSITY_LEVELS
+    """GAIL's learning curves at these levels (Table I uses high)."""
+    eval_episodes: int = 100
+    train_overrides: dict[str, Any] = field(default_factory=dict)
+    """Any TrainConfig fields for every run (e.g. {"gail": {"bc_warm_start_epochs": 10}})."""
+
+
+@dataclass
+class Run:
+    label: str
+    """gail-high, gail-low, ppo, bc, td3, ..."""
+    algo: str
+    diversity: str | None
+    seed: int
+    job_id: int
+
+
+def prepare_library(studio: Studio, config: ExperimentConfig) -> dict[str, int]:
+    """Seed the demos of each diversity level once; their dataset version ids by level."""
+    from app.seeding import seed_demos
+
+    versions: dict[str, int] = {}
+    for index, level in enumerate(DIVERSITY_LEVELS):
+        name = f"paper-{config.task}-{level}"
+        existing = [d for d in studio.datasets.page(limit=500)[0] if d.name == name]
+        if existing:
+            versions[level] = existing[0].version_id
+            continue
+        tag = f"paper-{config.task}-{level}"
+        demos = seed_demos(
+            studio.library, config.task, config.demos_per_level, diversity=level, seed=100_000 * (index + 1)
+        )
+        studio.library.bulk_tag([d.id for d in demos if d.id is not None], [tag], [])
+        _, version = studio.datasets.create(DatasetCreate(name=name, filter=DemoFilter(task=config.task, tag=[tag])))
+        assert version.id is not None
+        versions[level] = version.id
+    return versions
+
+
+def queue_runs(studio: Studio, config: ExperimentConfig, versions: dict[str, int]) -> tuple[list[Run], int]:
+    """One training job per (algorithm or GAIL diversity level, seed), and the expert's evaluation."""
+    evaluation = {"eval": {"episodes": config.eval_episodes}}
+    runs: list[Run] = []
+    plan: list[tuple[str, str, str | None]] = []
+    for algo in config.algos:
+        if algo == "gail":
+            plan += [(f"gail-{level}", "gail", level) for level in config.diversity]
+            if "high" not in config.diversity:
+                plan.append(("gail-high", "gail", "high"))
+        else:
+            plan.append((algo, algo, "high" if algo == "bc" else None))
+    for seed in range(config.seeds):
+        for label, algo, level in plan:
+            request = JobRequest.model_validate(
+                {
+                    "algo": algo,
+                    "task": config.task,
+                    "seed": seed,
+                    "total_timesteps": config.total_timesteps,
+                    "dataset_version": versions[level] if level else None,
+                    "config": {**config.train_overrides, **evaluation},
+                }
+            )
+            job = submit_job(studio, request)
+            assert job.id is not None
+            runs.append(Run(label, algo, level, seed, job.id))
+    expert = submit_job(studio, JobRequest.model_validate({"kind": "eval", "task": config.task, "config": evaluation}))
+    assert expert.id is not None
+    return runs, expert.id
+
+
+def wait_for(queue: JobQueue, job_ids: list[int], poll_s: float = 2.0) -> list[Job]:
+    while True:
+        jobs = [queue.get(i) for i in job_ids]
+        if all(job.status in FINISHED_STATUSES for job in jobs):
+            return jobs
+        time.sleep(poll_s)
+
+
+def run_with_workers(data_dir: Path, workers: int) -> None:
+    """Work the queue with `workers` worker processes until it is empty."""
+    processes = [
+        subprocess.Popen(
+            [sys.executable, "-m", "app.cli", "worker", "--exit-when-idle", "--name", f"experiment-{i}"],
+            env={**_env(), "DOLLY_DATA_DIR": str(data_dir)},
+        )
+        for i in range(workers)
+    ]
+    for process in processes:
+        process.wait()
+
+
+def _env() -> dict[str, str]:
+    import os
+
+    return dict(os.environ)
+
+
+# -- results ---------------------------------------------------------------------------
+
+
+def collect(studio: Studio, runs: list[Run], expert_job: int) -> dict[str, Any]:
+    """Per label: the evaluation of every seed and the learning curve points; the expert's evaluation."""
+    queue, registry = JobQueue(studio.db), PolicyRegistry(studio.db)
+    results: dict[str, Any] = {"runs": {}, "failed": []}
+    for run in runs:
+        job = queue.get(run.job_id)
+        entry = results["runs"].setdefault(run.label, {"algo": run.algo, "diversity": run.diversity, "seeds": []})
+        if job.status != JobStatus.succeeded.value or job.policy_id is None:
+            results["failed"].append({"label": run.label, "seed": run.seed, "status": job.status, "error": job.error})
+            continue
+        policy = registry.get(job.policy_id)
+        curve = [(m.timesteps, m.values.get("mean_return")) for m in queue.metrics(run.job_id)]
+        entry["seeds"].append(
+            {
+                "seed": run.seed,
+                "job_id": run.job_id,
+                "policy_id": policy.id,
+                "metrics": policy.metrics,
+                "curve": [(t, r) for t, r in curve if r is not None],
+                "wall_s": (job.finished_at - job.started_at).total_seconds()
+                if job.finished_at and job.started_at
+                else None,
+            }
+        )
+    expert = queue.get(expert_job)
+    results["expert"] = expert.artifacts.get("metrics")
+    return results
+
+
+def _pooled(seeds: list[dict[str, Any]], key: str) -> tuple[float, float]:
+    values = [v for s in seeds for v in s["metrics"]["overall"][key]] if seeds else []
+    return (float(np.mean(values)), float(np.std(values))) if values else (float("nan"), float("nan"))
+
+
+def table_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
+    """Table I: every evaluation episode of every seed, pooled (the paper's mean +- std)."""
+    rows = []
+    labels = [
+        ("GAIL (25 demos, high diversity)", "gail-high"),
+        ("PPO (handcrafted reward)", "ppo"),
+        ("BC (25 demos)", "bc"),
+        ("TD3 (handcrafted reward)", "td3"),
+    ]
+    for name, label in labels:
+        seeds = results["runs"].get(label, {}).get("seeds", [])
+        if not seeds:
+            continue
+        rows.append(_row(name, [s["metrics"]["overall"] for s in seeds], len(seeds)))
+    if results.get("expert"):
+        rows.append(_row("Expert (scripted, steady operator)", [results["expert"]["overall"]], 1))
+    return rows
+
+
+def _row(name: str, overalls: list[dict[str, Any]], seeds: int) -> dict[str, Any]:
+    returns = [r for o in overalls for r in o["episode_returns"]]
+    row = {
+        "method": name,
+        "seeds": seeds,
+        "episodes": len(returns),
+        "return_mean": float(np.mean(returns)),
+        "return_std": float(np.std(returns)),
+        "success_rate": float(np.mean([o["success_rate"] for o in overalls])),
+    }
+    for metric in ("area", "x", "y"):
+        row[f"{metric}_error"] = float(np.mean([o[f"mean_final_{metric}_error"] for o in overalls]))
+    return row
+
+
+def curves(results: dict[str, Any], grid_points: int = 60) -> dict[str, dict[str, list[float]]]:
+    """Mean and std over seeds of each label's learning curve, on a common step grid."""
+    out: dict[str, dict[str, list[float]]] = {}
+    for label, entry in results["runs"].items():
+        seeds = [s["curve"] for s in entry["seeds"] if len(s["curve"]) >= 2]
+        if not seeds or entry["algo"] == "bc":
+            continue  # BC trains offline: its curve is over epochs, not env steps
+        end = min(c[-1][0] for c in seeds)
+        grid = np.linspace(min(c[0][0] for c in seeds), end, grid_points)
+        values = np.array([np.interp(grid, [t for t, _ in c], [r for _, r in c]) for c in seeds])
+        out[label] = {"steps": grid.tolist(), "mean": values.mean(axis=0).tolist(), "std": values.std(axis=0).tolist()}
+    return out
+
+
+def plot_curves(
+    task: str, curve_data: dict[str, dict[str, list[float]]], expert: dict[str, Any] | None, path: Path
+) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7, 4.2), dpi=120)
+    styles = {
+        "gail-low": ("#9ecae1", "GAIL, low diversity (P3)"),
+        "gail-moderate": ("#4292c6", "GAIL, moderate (P1, P3, P5)"),
+        "gail-high": ("#08306b", "GAIL, high (P1..P5)"),
+        "ppo": ("#d94801", "PPO (handcrafted reward)"),
+        "td3": ("#238b45", "TD3 (handcrafted reward)"),
+    }
+    for label, (colour, name) in styles.items():
+        if label not in curve_data:
+            continue
+        data = curve_data[label]
+        steps, mean, std = np.array(data["steps"]), np.array(data["mean"]), np.array(data["std"])
+        axis.plot(steps, mean, color=colour, label=name, linewidth=1.6)
+        axis.fill_between(steps, mean - std, mean + std, color=colour, alpha=0.18, linewidth=0)
+    if expert:
+        returns = expert["overall"]["episode_returns"]
+        axis.axhline(
+            float(np.mean(returns)), color="black", linestyle="--", linewidth=1.2, label="expert (mean, range)"
+        )
+        axis.axhspan(min(returns), max(returns), color="grey", alpha=0.12)
+    axis.set_xlabel("environment steps")
+    axis.set_ylabel("mean episodic return (handcrafted reward)")
+    axis.set_title(f"Dolly-in, {task} control: learning curves (+-1 std over seeds)")
+    axis.legend(fontsize=7, loc="lower right")
+    axis.grid(alpha=0.3)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    plt.close(figure)
+    return path
+
+
+def markdown_report(
+    config: ExperimentConfig,
+    rows: list[dict[str, Any]],
+    results: dict[str, Any],
+    command: str,
+    wall_s: float,
+    figure: str,
+) -> str:
+    lines = [
+        f"### Dolly-in, {config.task} control",
+        "",
+        f"Command: `{command}`  ",
+        f"Budget: {config.total_timesteps:,} env steps per run, {config.seeds} seeds, "
+        f"{config.demos_per_level} demos per diversity level, {config.eval_episodes} evaluation episodes per policy "
+        f"(20 each from left, centre, right, the rest random).  ",
+        f"Wall time: {wall_s / 60:.1f} min.",
+        "",
+        "| method | return (mean +- std) | success | area error | x error | y error | seeds x episodes |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['method']} | {row['return_mean']:.2f} +- {row['return_std']:.2f} | {row['success_rate']:.0%} | "
+            f"{row['area_error']:.2f} | {row['x_error']:.2f} | {row['y_error']:.2f} | {row['seeds']} x "
+            f"{row['episodes'] // max(1, row['seeds'])} |"
+        )
+    if results["failed"]:
+        lines += [
+            "",
+            "Runs that did not finish: "
+            + ", ".join(f"{f['label']} seed {f['seed']} ({f['status']})" for f in results["failed"]),
+        ]
+    lines += ["", f"![learning curves]({figure})", ""]
+    return "\n".join(lines)
+
+
+def write_report(out: Path, config: ExperimentConfig, results: dict[str, Any], command: str, wall_s: float) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    rows = table_rows(results)
+    curve_data = curves(results)
+    figure = plot_curves(config.task, curve_data, results.get("expert"), out / f"learning_curves_{config.task}.png")
+    report = markdown_report(config, rows, results, command, wall_s, figure.name)
+    (out / f"results_{config.task}.md").write_text(report)
+    (out / f"results_{config.task}.json").write_text(
+        json.dumps(
+            {
+                "config": asdict(config),
+                "table": rows,
+                "curves": curve_data,
+                "results": results,
+                "wall_s": wall_s,
+                "command": command,
+            },
+            indent=1,
+            default=str,
+        )
+    )
+    return out / f"results_{config.task}.md"
+
+
+# -- entry points ----------------------------------------------------------------------
+
+
+def run_paper_experiment(config: ExperimentConfig, out: Path, workers: int = 2, command: str = "") -> Path:
+    """`dolly experiment paper`: its own library in `out/data`, worker processes, the report."""
+    from app.core.config import Settings
+
+    started = time.monotonic()
+    settings = Settings(data_dir=out / "data")
+    studio = Studio(settings)
+    try:
+        versions = prepare_library(studio, config)
+        runs, expert_job = queue_runs(studio, config, versions)
+        print(f"queued {len(runs)} training runs and the expert's evaluation; {workers} workers", flush=True)
+        run_with_workers(settings.data_dir, workers)
+        wait_for(JobQueue(studio.db), [r.job_id for r in runs] + [expert_job])
+        results = collect(studio, runs, expert_job)
+        return write_report(out, config, results, command, time.monotonic() - started)
+    finally:
+        studio.close()
+
+
+def run_experiment_job(job: Job, ctx: Any, studio: Studio, registry: PolicyRegistry) -> dict[str, Any]:
+    """An `experiment` job: queue the children, work on them here, then write the report."""
+    from worker.runner import Worker
+
+    values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in job.config.items()}
+    config = ExperimentConfig(**values)
+    started = time.monotonic()
+    versions = prepare_library(studio, config)
+    runs, expert_job = queue_runs(studio, config, versions)
+    ctx.log(f"queued {len(runs)} runs and the expert's evaluation")
+    helper = Worker(studio.settings, worker_id=f"{ctx.queue.get(ctx.job_id).worker_id}/experiment")
+    children = [r.job_id for r in runs] + [expert_job]
+    queue = JobQueue(studio.db)
+    while True:
+        ctx.raise_if_cancelled()
+        jobs = [queue.get(i) for i in children]
+        done = sum(j.status in FINISHED_STATUSES for j in jobs)
+        ctx.report(done, done / len(children))
+        if done == len(children):
+            break
+        child = queue.claim(helper.worker_id, kinds=[JobKind.train.value, JobKind.eval.value])
+        if child is None:
+            time.sleep(2.0)  # the others run elsewhere
+        else:
+            helper.run_job(child)
+    helper.close()
+    out = studio.settings.data_dir / "experiments" / f"job-{job.id:06d}"
+    report = write_report(
+        out, config, collect(studio, runs, expert_job), f"experiment job {job.id}", time.monotonic() - started
+    )
+    return {"report": str(report), "folder": str(out)}

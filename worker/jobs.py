@@ -1,0 +1,140 @@
+"""Running one job of each kind: train (then export, check and evaluate), eval, experiment."""
+
+from __future__ import annotations
+
+import shutil
+from typing import Any
+
+from app.models import Job, JobKind
+from app.policies import PolicyRegistry
+from app.studio import Studio
+from worker.config import DEMO_ALGOS, EvalConfig, TrainConfig
+from worker.context import JobContext
+
+
+def load_demonstrations(studio: Studio, config: TrainConfig) -> list[Any]:
+    """The dataset version's demos as imitation trajectories, checked against the task."""
+    assert config.dataset_version is not None
+    version = studio.datasets.version(config.dataset_version)
+    demos = studio.datasets.demos_of(version)
+    wrong = sorted(d.id for d in demos if d.task != config.task and d.id is not None)
+    if wrong:
+        raise ValueError(
+            f"dataset version {version.id} holds demos of another task ({wrong}); the job is {config.task}"
+        )
+    return [studio.library.load(demo).to_imitation() for demo in demos]
+
+
+def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistry) -> int:
+    """Train, register the policy with its artifacts and evaluation; returns its id."""
+    import torch
+
+    from worker.algorithms import make_learner
+    from worker.evaluation import evaluate, sb3_policy_callable
+    from worker.export import (
+        PARITY_TOLERANCE,
+        export_onnx,
+        make_contract,
+        parity_error,
+        parity_observations,
+        sha256_file,
+        write_contract,
+    )
+
+    config = TrainConfig.from_json(job.config)
+    torch.set_num_threads(config.torch_threads)
+    demos = load_demonstrations(studio, config) if config.algo in DEMO_ALGOS else None
+    if demos is not None:
+        ctx.log(f"{len(demos)} demonstrations from dataset version {config.dataset_version}")
+    ctx.log(f"training {config.algo} on the {config.task} task for {config.total_timesteps} steps (seed {config.seed})")
+    learner = make_learner(config, ctx, demos)
+    learner.train()
+
+    policy = registry.create(
+        algo=config.algo,
+        task=config.task,
+        dataset_version_id=config.dataset_version,
+        job_id=job.id,
+        seed=config.seed,
+        total_timesteps=config.total_timesteps,
+    )
+    assert policy.id is not None
+    folder = registry.folder(policy.id)
+    try:
+        model = learner.save(folder / "model.zip")
+        onnx = export_onnx(learner.policy, folder / "policy.onnx")
+        error = parity_error(learner.policy, onnx, parity_observations(config.task))
+        if error > PARITY_TOLERANCE:
+            raise RuntimeError(f"the ONNX export differs from SB3's predict by {error:.2e} (> {PARITY_TOLERANCE})")
+        contract = write_contract(make_contract(config.task, config.algo, policy.id, onnx), folder / "contract.json")
+        ctx.log(
+            f"exported: ONNX parity {error:.1e} on 1000 observations; evaluating on {config.eval.episodes} episodes"
+        )
+        metrics = evaluate(lambda: sb3_policy_callable(learner.policy), config.task, config.eval)
+        metrics["onnx_parity_max_abs_error"] = error
+        artifacts = {
+            name: {"file": path.name, "sha256": sha256_file(path)}
+            for name, path in (("model", model), ("onnx", onnx), ("contract", contract))
+        }
+        registry.update(policy.id, metrics=metrics, artifacts=artifacts)
+    except BaseException:
+        registry.delete(policy.id)  # no half-made policy in the registry
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    overall = metrics["overall"]
+    ctx.log(f"policy {policy.id}: success {overall['success_rate']:.0%}, return {overall['mean_return']:.2f}")
+    return policy.id
+
+
+def run_eval(job: Job, ctx: JobContext, registry: PolicyRegistry) -> dict[str, Any]:
+    """Evaluate a registered policy (its metrics are refreshed) or the scripted expert."""
+    from worker.evaluation import evaluate, sb3_policy_callable
+
+    config = job.config
+    eval_config = EvalConfig(**config.get("eval", {}))
+    if config.get("policy_id") is not None:
+        policy_row = registry.get(int(config["policy_id"]))
+        sb3 = _load_sb3_policy(registry, policy_row.id, policy_row.algo)  # type: ignore[arg-type]
+        metrics = evaluate(
+            lambda: sb3_policy_callable(sb3), policy_row.task, eval_config, dynamics=config.get("dynamics", "kinematic")
+        )
+        registry.update(policy_row.id, metrics={**policy_row.metrics, **metrics})  # type: ignore[arg-type]
+        return metrics
+    from robot.expert import ScriptedExpert
+
+    task, operator = config["task"], config.get("operator", "steady")
+    seeds = iter(range(10**6))
+    metrics = evaluate(
+        lambda: ScriptedExpert(task, operator, seed=next(seeds)),
+        task,
+        eval_config,
+        dynamics=config.get("dynamics", "kinematic"),
+    )
+    if ctx.queue is not None:
+        ctx.queue.set_artifacts(ctx.job_id, metrics=metrics)
+    return metrics
+
+
+def _load_sb3_policy(registry: PolicyRegistry, policy_id: int, algo: str) -> Any:
+    path = registry.artifact(policy_id, "model")
+    if algo == "bc":
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        return ActorCriticPolicy.load(str(path), device="cpu")
+    from stable_baselines3 import PPO, TD3
+
+    return (TD3 if algo == "td3" else PPO).load(str(path), device="cpu").policy
+
+
+def run_job(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistry) -> dict[str, Any]:
+    """Run `job`; returns what the queue records on success (policy id, artifacts)."""
+    if job.kind == JobKind.train.value:
+        return {"policy_id": run_train(job, ctx, studio, registry)}
+    if job.kind == JobKind.eval.value:
+        run_eval(job, ctx, registry)
+        return {}
+    if job.kind == JobKind.experiment.value:
+        from worker.experiments import run_experiment_job
+
+        return {"artifacts": run_experiment_job(job, ctx, studio, registry)}
+    raise ValueError(f"unknown job kind {job.kind!r}")

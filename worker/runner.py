@@ -1,0 +1,160 @@
+"""`dolly worker`: claim jobs, run them, heartbeat, honour cancellation.
+
+A worker is its own process (never the studio server): it opens the database, queues
+again any job whose worker died, claims the oldest queued job, runs it while a
+heartbeat thread keeps its row fresh and watches for cancellation, and records the
+outcome. Ctrl-C (or SIGTERM) stops the job at its next check and puts it back in the
+queue, where a worker resumes it from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import threading
+from types import FrameType
+
+from app.core.config import Settings
+from app.job_queue import JobConflictError, JobQueue
+from app.models import Job
+from app.policies import PolicyRegistry
+from app.studio import Studio
+from worker.context import JobCancelledError, JobContext
+
+POLL_S = 1.0
+"""How often an idle worker looks for a job."""
+
+
+def default_worker_id() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+class Worker:
+    def __init__(
+        self,
+        settings: Settings,
+        worker_id: str | None = None,
+        heartbeat_s: float | None = None,
+        poll_s: float = POLL_S,
+        stale_after_s: float | None = None,
+    ) -> None:
+        self.studio = Studio(settings)
+        self.queue = JobQueue(self.studio.db)
+        self.registry = PolicyRegistry(self.studio.db)
+        self.worker_id = worker_id or default_worker_id()
+        self.heartbeat_s = heartbeat_s or settings.worker_heartbeat_s
+        self.stale_after_s = stale_after_s or settings.worker_stale_after_s
+        self.poll_s = poll_s
+        self.shutdown = threading.Event()
+        self._current: JobContext | None = None
+
+    # -- the loop ----------------------------------------------------------------------
+    def run(self, max_jobs: int | None = None, exit_when_idle: bool = False) -> int:
+        """Run jobs until shut down (or `max_jobs` done, or the queue is empty if asked)."""
+        done = 0
+        while not self.shutdown.is_set() and (max_jobs is None or done < max_jobs):
+            requeued = self.queue.requeue_stale(self.stale_after_s)
+            if requeued:
+                print(f"[{self.worker_id}] queued again after their worker died: jobs {requeued}", flush=True)
+            job = self.queue.claim(self.worker_id)
+            if job is None:
+                # Idle means nothing queued and nothing running: a running job whose worker
+                # dies comes back to the queue once its heartbeat is stale.
+                if exit_when_idle and self.queue.unfinished() == 0:
+                    break
+                self.shutdown.wait(self.poll_s)
+                continue
+            self.run_job(job)
+            done += 1
+        return done
+
+    def run_job(self, job: Job) -> None:
+        from worker.jobs import run_job
+
+        assert job.id is not None
+        workdir = self.studio.settings.data_dir / "jobs" / f"job-{job.id:06d}"
+        ctx = JobContext(job_id=job.id, workdir=workdir, queue=self.queue)
+        self._current = ctx
+        lost = threading.Event()
+        beating = threading.Event()
+        beater = threading.Thread(target=self._heartbeat, args=(ctx, lost, beating), daemon=True)
+        beater.start()
+        print(
+            f"[{self.worker_id}] job {job.id}: {job.kind} {job.config.get('algo', '')} (attempt {job.attempts})",
+            flush=True,
+        )
+        try:
+            outcome = run_job(job, ctx, self.studio, self.registry)
+        except JobCancelledError:
+            outcome = None
+        except Exception as error:
+            beating.set()
+            beater.join()
+            if not lost.is_set():
+                self.queue.fail(job.id, error)
+            print(f"[{self.worker_id}] job {job.id} failed: {error}", flush=True)
+            self._current = None
+            return
+        beating.set()
+        beater.join()
+        self._current = None
+        if lost.is_set():
+            print(f"[{self.worker_id}] job {job.id} was taken away (re-queued after a stall)", flush=True)
+        elif outcome is None and self.shutdown.is_set():
+            self._requeue(job.id)
+        elif outcome is None:
+            self.queue.mark_cancelled(job.id)
+            print(f"[{self.worker_id}] job {job.id} cancelled", flush=True)
+        else:
+            self.queue.succeed(job.id, **outcome)
+            print(f"[{self.worker_id}] job {job.id} succeeded {outcome.get('policy_id') or ''}", flush=True)
+
+    def _heartbeat(self, ctx: JobContext, lost: threading.Event, done: threading.Event) -> None:
+        while not done.wait(self.heartbeat_s):
+            try:
+                if self.queue.heartbeat(ctx.job_id, self.worker_id):
+                    ctx.stop.set()  # the user cancelled
+            except JobConflictError:
+                lost.set()
+                ctx.stop.set()
+                return
+            except Exception as error:  # a database hiccup: try again next beat
+                print(f"[{self.worker_id}] heartbeat failed: {error}", flush=True)
+
+    def _requeue(self, job_id: int) -> None:
+        from sqlmodel import Session
+
+        with Session(self.studio.db.engine) as session:
+            job = session.get(Job, job_id)
+            if job is not None:
+                job.status, job.worker_id = "queued", None
+                session.add(job)
+                session.commit()
+        self.queue.log(job_id, f"worker {self.worker_id} shut down: queued again (resumes from its checkpoint)")
+        print(f"[{self.worker_id}] job {job_id} put back in the queue", flush=True)
+
+    # -- signals -------------------------------------------------------------------------
+    def stop(self, signum: int | None = None, frame: FrameType | None = None) -> None:
+        self.shutdown.set()
+        if self._current is not None:
+            self._current.stop.set()
+
+    def install_signal_handlers(self) -> None:
+        signal.signal(signal.SIGINT, self.stop)
+        signal.signal(signal.SIGTERM, self.stop)
+
+    def close(self) -> None:
+        self.studio.close()
+
+
+def run_worker(
+    settings: Settings, worker_id: str | None = None, max_jobs: int | None = None, exit_when_idle: bool = False
+) -> int:
+    worker = Worker(settings, worker_id)
+    worker.install_signal_handlers()
+    print(f"worker {worker.worker_id} waiting for jobs (data in {settings.data_dir})", flush=True)
+    try:
+        return worker.run(max_jobs=max_jobs, exit_when_idle=exit_when_idle)
+    finally:
+        worker.close()
