@@ -65,6 +65,7 @@ bench: $(STAMP) $(UI)
 	$(BIN)/dolly bench env --table
 	$(BIN)/dolly bench library --table
 	$(BIN)/dolly bench teleop --table
+	$(BIN)/dolly bench train --table
 
 clean-venv:
 	rm -rf $(VENV) frontend/node_modules

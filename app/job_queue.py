@@ -14,8 +14,9 @@ from collections.abc import Sequence
 from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import text
+from sqlalchemy import bindparam, text
 from sqlmodel import col, select
+from sqlmodel.sql.sqltypes import UTCDateTime
 
 from app.core.db import Database
 from app.models import FINISHED_STATUSES, Job, JobKind, JobLog, JobMetric, JobStatus, utc_now
@@ -101,7 +102,7 @@ class JobQueue:
             "heartbeat_at = :now, started_at = COALESCE(started_at, :now) "
             "WHERE id = (SELECT id FROM jobs WHERE status = 'queued' AND cancel_requested = :no "
             f"AND kind IN ({kind_list}) ORDER BY id LIMIT 1) AND status = 'queued' RETURNING id"
-        )
+        ).bindparams(bindparam("now", type_=UTCDateTime()))  # stored as the ORM stores times
         params: dict[str, Any] = {"worker": worker_id, "now": now, "no": False}
         params.update({f"k{i}": kind for i, kind in enumerate(kinds)})
         with self.db.engine.begin() as connection:

@@ -22,7 +22,7 @@ from worker.config import DEMO_ALGOS, TRAIN_PRESETS, TrainConfig
 class JobRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    kind: Literal["train", "eval"] = "train"
+    kind: Literal["train", "eval", "experiment"] = "train"
     algo: Literal["gail", "ppo", "bc", "td3"] | None = None
     task: Literal["base", "full"] | None = None
     dataset_version: int | None = Field(default=None, ge=1)
@@ -54,6 +54,8 @@ def submit_job(studio: Studio, request: JobRequest) -> Job:
     queue = JobQueue(studio.db)
     if request.kind == "eval":
         return _submit_eval(studio, queue, request)
+    if request.kind == "experiment":
+        return _submit_experiment(queue, request)
     config = train_config(request)
     if config.algo in DEMO_ALGOS:
         assert config.dataset_version is not None
@@ -83,3 +85,22 @@ def _submit_eval(studio: Studio, queue: JobQueue, request: JobRequest) -> Job:
     else:
         raise ValueError("an eval job needs a policy_id, or a task to evaluate the scripted expert on")
     return queue.submit(JobKind.eval, config)
+
+
+def _submit_experiment(queue: JobQueue, request: JobRequest) -> Job:
+    """The paper's experiment as one job (worker.experiments); `config` holds its fields."""
+    from dataclasses import asdict, fields
+
+    from worker.experiments import ExperimentConfig
+
+    known = {f.name for f in fields(ExperimentConfig)}
+    unknown = set(request.config) - known
+    if unknown:
+        raise ValueError(f"unknown experiment fields {sorted(unknown)}")
+    values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in request.config.items()}
+    if request.task is not None:
+        values["task"] = request.task
+    config = ExperimentConfig(**values)
+    if config.task not in ("base", "full") or config.seeds < 1 or config.total_timesteps < 1:
+        raise ValueError("an experiment needs a task (base or full), seeds >= 1 and total_timesteps >= 1")
+    return queue.submit(JobKind.experiment, asdict(config))

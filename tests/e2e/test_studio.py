@@ -218,3 +218,45 @@ def test_the_page_says_when_the_server_is_unreachable_and_the_take_is_kept(brows
         assert len(incomplete) == 1 and incomplete[0]["length"] >= 30
     finally:
         stop_studio(process)
+
+
+def test_train_a_policy_from_the_browser_and_compare_it(page, studio_up):
+    """Train page: queue a (tiny) GAIL job on a dataset, watch it finish on the studio's worker,
+    find the policy on the Policies page and compare it."""
+    from playwright.sync_api import expect
+
+    from tests.worker.conftest import TINY
+
+    env = {**os.environ, "DOLLY_DATA_DIR": str(studio_up.data_dir)}
+    seeded = subprocess.run(
+        [DOLLY, "demos", "seed", "--task", "base", "--count", "3"], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert seeded.returncode == 0, seeded.stderr
+    created = urllib.request.Request(
+        f"{studio_up.url}/api/datasets",
+        method="POST",
+        headers={"Content-Type": "application/json"},
+        data=json.dumps({"name": "browser-train", "filter": {"task": "base", "tag": ["synthetic"]}}).encode(),
+    )
+    with urllib.request.urlopen(created, timeout=10) as response:
+        assert response.status == 201
+
+    page.goto(f"{studio_up.url}/#/train")
+    page.get_by_test_id("train-dataset").select_option(label=re.compile("browser-train"))
+    page.get_by_test_id("train-algo").select_option("gail")
+    page.get_by_test_id("train-steps").fill("4096")
+    page.locator("details.train-config summary").click()
+    page.get_by_test_id("train-config").fill(json.dumps(TINY))
+    page.get_by_test_id("train-submit").click()
+    row = page.get_by_test_id("job-row").first
+    expect(row.get_by_test_id("job-status")).to_have_text(re.compile("succeeded"), timeout=180_000)
+    screenshot(page, "train")
+
+    page.get_by_test_id("nav-policies").click()
+    policy = page.get_by_test_id("policy-row").first
+    expect(policy).to_contain_text("gail")
+    for checkbox in page.get_by_test_id("policy-select").all()[:1]:
+        checkbox.check()
+    page.get_by_test_id("policy-compare").click()
+    expect(page.get_by_test_id("policy-comparison")).to_be_visible()
+    screenshot(page, "policies")

@@ -6,6 +6,7 @@ import hashlib
 import json
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 import onnxruntime
@@ -161,3 +162,28 @@ def test_the_expert_is_evaluated_the_same_way(api, start_worker):
     metrics = done["artifacts"]["metrics"]
     assert metrics["overall"]["success_rate"] == 1.0 and metrics["episodes"] == 6
     json.dumps(metrics)  # stored as plain JSON
+
+
+@pytest.mark.slow
+def test_an_experiment_job_runs_its_runs_and_writes_the_report(api, start_worker):
+    config = {
+        "total_timesteps": 2048,
+        "seeds": 1,
+        "demos_per_level": 2,
+        "algos": ["ppo"],
+        "diversity": [],
+        "eval_episodes": 3,
+        "train_overrides": {k: v for k, v in TINY.items() if k != "eval"},
+    }
+    job = api.post("/api/jobs", json={"kind": "experiment", "task": "base", "config": config})
+    assert job.status_code == 201, job.text
+    start_worker("--exit-when-idle")
+    done = wait_for_job(api, job.json()["id"], finished, timeout_s=300)
+    assert done["status"] == "succeeded", done["error"]
+    report = done["artifacts"]["report"]
+    text = Path(report).read_text()
+    assert "PPO (handcrafted reward)" in text and "Expert (scripted, steady operator)" in text
+    jobs = api.get("/api/jobs").json()["items"]
+    assert {j["kind"] for j in jobs} == {"experiment", "train", "eval"}
+    assert all(j["status"] == "succeeded" for j in jobs)
+    assert api.post("/api/jobs", json={"kind": "experiment", "config": {"colour": 1}}).status_code == 422

@@ -36,9 +36,57 @@ class Learner(abc.ABC):
     def save(self, path: Path) -> Path:
         """Save the trained model as an SB3 zip at `path`."""
 
-    def _save_zip_atomically(self, model: Any, path: Path) -> None:
+    @staticmethod
+    def _save_zip_atomically(model: Any, path: Path) -> None:
         """SB3's save, to a temporary name first: a kill mid-save leaves the old checkpoint."""
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.stem + ".partial.zip")
         model.save(str(tmp))
         tmp.replace(path)
+
+
+class SB3Learner(Learner):
+    """An SB3 algorithm trained on the handcrafted reward (PPO, TD3), resumable."""
+
+    model: Any
+
+    @abc.abstractmethod
+    def _make(self, venv: Any) -> Any:
+        """A fresh model on `venv`."""
+
+    @abc.abstractmethod
+    def _load(self, venv: Any) -> Any:
+        """The model of the last checkpoint, on `venv`."""
+
+    def train(self) -> None:
+        from worker.algorithms.common import ProgressCallback, make_venv, read_state
+
+        config, ctx = self.config, self.ctx
+        venv = make_venv(config, config.seed)
+        if read_state(ctx.checkpoint_dir):
+            self.model = self._load(venv)
+            ctx.log(f"resumed from the checkpoint at {self.model.num_timesteps} steps")
+        else:
+            self.model = self._make(venv)
+        callback = ProgressCallback(ctx, config, config.total_timesteps, checkpoint=self._checkpoint)
+        remaining = config.total_timesteps - self.model.num_timesteps
+        if remaining > 0:  # SB3 counts `learn`'s budget from where the model is
+            self.model.learn(remaining, callback=callback, reset_num_timesteps=False)
+        callback.report()
+        venv.close()
+        ctx.raise_if_cancelled()
+
+    def _checkpoint(self) -> None:
+        from worker.algorithms.common import write_state
+
+        self._save_zip_atomically(self.model, self.ctx.checkpoint_dir / "model.zip")
+        write_state(self.ctx.checkpoint_dir, {"timesteps": self.model.num_timesteps})
+
+    @property
+    def policy(self) -> BasePolicy:
+        policy: BasePolicy = self.model.policy
+        return policy
+
+    def save(self, path: Path) -> Path:
+        self._save_zip_atomically(self.model, path)
+        return path

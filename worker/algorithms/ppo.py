@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from stable_baselines3 import PPO
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import VecEnv
 
-from worker.algorithms.base import Learner
-from worker.algorithms.common import ProgressCallback, make_venv, read_state, write_state
+from worker.algorithms.base import SB3Learner
 from worker.config import PPOConfig
 
 
@@ -34,35 +30,11 @@ def make_ppo(venv: VecEnv, ppo: PPOConfig, seed: int) -> PPO:
     )
 
 
-class PPOLearner(Learner):
+class PPOLearner(SB3Learner):
     algo = "ppo"
-    model: PPO
 
-    def train(self) -> None:
-        config, ctx = self.config, self.ctx
-        venv = make_venv(config, config.seed)
-        state = read_state(ctx.checkpoint_dir)
-        if state:
-            self.model = PPO.load(str(ctx.checkpoint_dir / "model.zip"), env=venv, device="cpu")
-            ctx.log(f"resumed from the checkpoint at {self.model.num_timesteps} steps")
-        else:
-            self.model = make_ppo(venv, config.ppo, config.seed)
-        callback = ProgressCallback(ctx, config, config.total_timesteps, checkpoint=self._checkpoint)
-        remaining = config.total_timesteps - self.model.num_timesteps
-        if remaining > 0:
-            self.model.learn(remaining, callback=callback, reset_num_timesteps=False)
-        callback.report()
-        venv.close()
-        ctx.raise_if_cancelled()
+    def _make(self, venv: VecEnv) -> PPO:
+        return make_ppo(venv, self.config.ppo, self.config.seed)
 
-    def _checkpoint(self) -> None:
-        self._save_zip_atomically(self.model, self.ctx.checkpoint_dir / "model.zip")
-        write_state(self.ctx.checkpoint_dir, {"timesteps": self.model.num_timesteps})
-
-    @property
-    def policy(self) -> BasePolicy:
-        return self.model.policy
-
-    def save(self, path: Path) -> Path:
-        self._save_zip_atomically(self.model, path)
-        return path
+    def _load(self, venv: VecEnv) -> PPO:
+        return PPO.load(str(self.ctx.checkpoint_dir / "model.zip"), env=venv, device="cpu")
