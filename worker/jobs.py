@@ -127,7 +127,7 @@ def _load_sb3_policy(registry: PolicyRegistry, policy_id: int, algo: str) -> Any
 
 
 def run_job(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistry) -> dict[str, Any]:
-    """Run `job`; returns what the queue records on success (policy id, artifacts)."""
+    """Run `job`; returns what the queue records on success: `policy_id` and/or artifact entries."""
     if job.kind == JobKind.train.value:
         return {"policy_id": run_train(job, ctx, studio, registry)}
     if job.kind == JobKind.eval.value:
@@ -136,5 +136,5 @@ def run_job(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistry)
     if job.kind == JobKind.experiment.value:
         from worker.experiments import run_experiment_job
 
-        return {"artifacts": run_experiment_job(job, ctx, studio, registry)}
+        return run_experiment_job(job, ctx, studio, registry)  # {"report": ..., "folder": ...}
     raise ValueError(f"unknown job kind {job.kind!r}")

@@ -242,7 +242,10 @@ def test_train_a_policy_from_the_browser_and_compare_it(page, studio_up):
         assert response.status == 201
 
     page.goto(f"{studio_up.url}/#/train")
-    page.get_by_test_id("train-dataset").select_option(label=re.compile("browser-train"))
+    dataset = page.get_by_test_id("train-dataset")
+    option = dataset.locator("option", has_text="browser-train")
+    expect(option).to_have_count(1)
+    dataset.select_option(value=option.get_attribute("value"))
     page.get_by_test_id("train-algo").select_option("gail")
     page.get_by_test_id("train-steps").fill("4096")
     page.locator("details.train-config summary").click()

@@ -48,7 +48,14 @@ def test_the_onnx_export_matches_sb3_predict(algo, tmp_path):
 
 @pytest.mark.slow
 def test_bc_from_expert_demos_beats_a_random_policy_by_a_clear_margin(demo_library, tmp_path):
-    """Learning really happens: 20 epochs of BC on 6 expert demos, scored on the handcrafted reward."""
+    """Learning really happens: BC's default 30 epochs on 6 expert demos, scored on the handcrafted reward.
+
+    Measured on torch seeds 0-4 (docs/training.md): 20 epochs is bimodal (two seeds of five
+    never finish a shot), 30 completes every shot on all five; the seed is pinned so the
+    policy's initial weights do not depend on what ran before in the suite.
+    """
+    import torch
+
     from app.core.config import Settings
     from app.studio import Studio
     from worker.algorithms.bc import make_bc, make_policy
@@ -61,12 +68,14 @@ def test_bc_from_expert_demos_beats_a_random_policy_by_a_clear_margin(demo_libra
     demos = [studio.library.load(d).to_imitation() for d in studio.datasets.demos_of(version)]
     studio.close()
     env = DollyInEnv(task="base")
+    torch.manual_seed(0)
     policy = make_policy(env.observation_space, env.action_space, (64, 64), 1e-3)
-    make_bc(policy, demos, BCConfig(), seed=0).train(n_epochs=20, progress_bar=False, log_interval=10**9)
+    config = BCConfig()
+    make_bc(policy, demos, config, seed=0).train(n_epochs=config.n_epochs, progress_bar=False, log_interval=10**9)
     plan = EvalConfig(episodes=20, per_canonical_start=4)
     learned = evaluate(lambda: sb3_policy_callable(policy), "base", plan)["overall"]
     rng = np.random.default_rng(0)
     random = evaluate(lambda: lambda obs, s, e: (rng.uniform(-1, 1, (len(obs), 2)), None), "base", plan)["overall"]
-    # Measured (docs/training.md): BC about 14 with most shots complete, random about -80 and none.
+    # Measured (docs/training.md): BC 12.3 to 14.4 with every shot complete, random about -76 and none.
     assert learned["mean_return"] > random["mean_return"] + 40
     assert learned["success_rate"] >= 0.7 > random["success_rate"]

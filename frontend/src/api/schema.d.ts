@@ -1067,7 +1067,7 @@ export interface components {
              * @default train
              * @enum {string}
              */
-            kind?: "train" | "eval";
+            kind?: "train" | "eval" | "experiment";
             /** Algo */
             algo?: ("gail" | "ppo" | "bc" | "td3") | null;
             /** Task */
