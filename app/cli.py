@@ -159,6 +159,7 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     teleop.set_defaults(handler=_run_bench_teleop)
     train = targets.add_parser("train", help="PPO and GAIL frames/s on DollyIn-Base-v0 vs PPO on Pendulum-v1")
     train.add_argument("--steps", type=_positive_int, default=100_000, help="steps per measured run")
+    train.add_argument("--td3-steps", type=int, default=0, help="also measure TD3 on this many steps (0: skip)")
     train.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     train.set_defaults(handler=_run_bench_train)
 
@@ -190,7 +191,7 @@ def _run_bench_teleop(args: argparse.Namespace) -> int:
 def _run_bench_train(args: argparse.Namespace) -> int:
     from worker.bench import bench_train, format_train_report
 
-    report = bench_train(steps=args.steps)
+    report = bench_train(steps=args.steps, td3_steps=args.td3_steps)
     print(format_train_report(report) if args.table else json.dumps(report, indent=2))
     return 0
 

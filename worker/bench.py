@@ -32,7 +32,9 @@ def _pendulum_ppo(steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def _learner_fps(algo: str, steps: int, seed: int, demos: list[Any] | None, workdir: Path) -> float:
+def _learner_fps(
+    algo: str, steps: int, seed: int, demos: list[Any] | None, workdir: Path, label: str = "", **overrides: Any
+) -> float:
     from worker.algorithms import make_learner
     from worker.config import TrainConfig
     from worker.context import JobContext
@@ -44,15 +46,18 @@ def _learner_fps(algo: str, steps: int, seed: int, demos: list[Any] | None, work
         seed=seed,
         dataset_version=1 if demos else None,
         checkpoint_every=10**12,
+        **overrides,
     )
-    ctx = JobContext(job_id=0, workdir=workdir / algo, queue=None)
+    ctx = JobContext(job_id=0, workdir=workdir / (label or algo), queue=None)
     learner = make_learner(config, ctx, demos)
     start = time.perf_counter()
     learner.train()
     return steps / (time.perf_counter() - start)
 
 
-def bench_train(steps: int = 100_000, seed: int = 0) -> dict[str, Any]:
+def bench_train(steps: int = 100_000, seed: int = 0, td3_steps: int = 0) -> dict[str, Any]:
+    """The PPO / GAIL figures; with `td3_steps`, TD3 too, at one update per env step
+    (the default) and at a quarter of that (`td3.gradient_steps=8` with 8 envs)."""
     import torch
 
     from app.core.config import Settings
@@ -68,9 +73,17 @@ def bench_train(steps: int = 100_000, seed: int = 0) -> dict[str, Any]:
         pendulum = _pendulum_ppo(steps, seed)
         ppo = _learner_fps("ppo", steps, seed, None, Path(folder))
         gail = _learner_fps("gail", steps, seed, demos, Path(folder))
+        td3 = {}
+        if td3_steps:
+            from worker.config import TD3Config
+
+            for label, updates in (("td3_fps", -1), ("td3_quarter_updates_fps", 8)):
+                config = TD3Config(gradient_steps=updates)
+                td3[label] = round(_learner_fps("td3", td3_steps, seed, None, Path(folder), label, td3=config), 1)
     ratio = gail / pendulum
     minutes = 1_000_000 / gail / 60
     return {
+        **({"td3_steps_per_run": td3_steps, **td3} if td3 else {}),
         "steps_per_run": steps,
         "settings": "8 envs, 2048 steps per update, minibatch 64, 5 epochs, lr 1e-4, 2 torch threads",
         "pendulum_ppo_fps": round(pendulum, 1),
@@ -98,4 +111,13 @@ def format_train_report(report: dict[str, Any]) -> str:
             f"1M GAIL steps would take          {report['gail_1m_steps_minutes']:9.1f} min    "
             f"(goal <= 10 min: {met['gail_1m_steps_minutes']})",
         ]
+        + (
+            [
+                f"TD3 on DollyIn-Base-v0            {report['td3_fps']:9.0f} steps/s  "
+                f"(one update per env step; {report['td3_steps_per_run']:,} steps, 5,000 random first)",
+                f"TD3, a quarter of the updates     {report['td3_quarter_updates_fps']:9.0f} steps/s",
+            ]
+            if "td3_fps" in report
+            else []
+        )
     )

@@ -82,7 +82,11 @@ class TD3Config:
     tau: float = 0.005
     gamma: float = 0.99
     train_freq: int = 4
-    """Env steps per env between gradient updates (the update count matches)."""
+    """Env steps per env between gradient updates."""
+    gradient_steps: int = -1
+    """Updates after each collection: -1 is one per env step collected (SB3's ratio); a
+    positive number caps them, trading sample efficiency for wall time (TD3's updates,
+    not the env, are its cost on a CPU: see docs/benchmarks.md)."""
     action_noise_std: float = 0.2
     net_arch: tuple[int, ...] = (256, 256)
 

@@ -27,7 +27,7 @@ class TD3Learner(SB3Learner):
             tau=td3.tau,
             gamma=td3.gamma,
             train_freq=td3.train_freq,
-            gradient_steps=-1,  # as many updates as env steps collected
+            gradient_steps=td3.gradient_steps,
             action_noise=NormalActionNoise(np.zeros(size), td3.action_noise_std * np.ones(size)),
             policy_kwargs={"net_arch": list(td3.net_arch)},
             seed=config.seed,
