@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 
@@ -162,6 +163,12 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     train.add_argument("--td3-steps", type=int, default=0, help="also measure TD3 on this many steps (0: skip)")
     train.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     train.set_defaults(handler=_run_bench_train)
+    agent = targets.add_parser("agent", help="ONNX inference latency and control-loop jitter on the twin")
+    agent.add_argument("--policy", type=Path, help="a policy folder (policy.onnx, contract.json); default: a new one")
+    agent.add_argument("--seconds", type=float, default=20.0, help="real-time twin runs for this long")
+    agent.add_argument("--inferences", type=_positive_int, default=5000)
+    agent.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
+    agent.set_defaults(handler=_run_bench_agent)
 
 
 def _run_bench_env(args: argparse.Namespace) -> int:
@@ -194,6 +201,31 @@ def _run_bench_train(args: argparse.Namespace) -> int:
     report = bench_train(steps=args.steps, td3_steps=args.td3_steps)
     print(format_train_report(report) if args.table else json.dumps(report, indent=2))
     return 0
+
+
+def _run_bench_agent(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from robot.agent.bench import bench_agent, format_agent_report
+
+    with tempfile.TemporaryDirectory(prefix="dolly-bench-agent-") as folder:
+        policy = args.policy or _fresh_policy_folder(Path(folder))
+        report = bench_agent(policy, inferences=args.inferences, seconds=args.seconds)
+    print(format_agent_report(report) if args.table else json.dumps(report, indent=2))
+    return 0
+
+
+def _fresh_policy_folder(folder: Path) -> Path:
+    """An untrained PPO policy of the Base task, exported as the worker does (same graph size)."""
+    from stable_baselines3 import PPO
+
+    from robot.envs.dolly_in import DollyInEnv
+    from worker.export import export_onnx, make_contract, write_contract
+
+    model = PPO("MlpPolicy", DollyInEnv(task="base"), device="cpu", policy_kwargs={"net_arch": [64, 64]})
+    onnx = export_onnx(model.policy, folder / "policy.onnx")
+    write_contract(make_contract("base", "ppo", 0, onnx), folder / "contract.json")
+    return folder
 
 
 def _add_tune_reward(commands: argparse._SubParsersAction) -> None:
@@ -578,6 +610,70 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _add_agent(commands: argparse._SubParsersAction) -> None:
+    agent = commands.add_parser(
+        "agent",
+        help="run the robot agent: connect to a studio, take deployed policies, run them",
+        description=(
+            "Connect out to a studio, register this robot, and run the policies it deploys. "
+            "The token comes from `POST /api/robots` (or DOLLY_AGENT_TOKEN). See docs/robot.md."
+        ),
+    )
+    agent.add_argument("--studio", default="http://127.0.0.1:8000", help="the studio's URL")
+    agent.add_argument("--token", default=None, help="the robot's token (default: DOLLY_AGENT_TOKEN)")
+    agent.add_argument("--name", required=True, help="the robot's name, as registered")
+    agent.add_argument("--backend", choices=("twin", "ros2"), default="twin")
+    agent.add_argument("--state-dir", type=Path, default=None, help="where the deployed policy is kept")
+    agent.add_argument("--seed", type=int, default=0, help="the twin's draws of friction, mass, lag, latency")
+    agent.add_argument(
+        "--keep-running-without-studio",
+        action="store_true",
+        help="finish a run when the studio goes away (default: stop the robot)",
+    )
+    agent.set_defaults(handler=_run_agent)
+
+
+def _run_agent(args: argparse.Namespace) -> int:
+    import logging
+    import os
+    import signal
+
+    from robot.agent.agent import Agent, AgentOptions, TokenRefusedError
+    from robot.agent.backend import RobotBackend
+    from robot.agent.safety import SafetyLimits
+
+    token = args.token or os.environ.get("DOLLY_AGENT_TOKEN")
+    if not token:
+        raise ValueError("give the robot's token with --token or DOLLY_AGENT_TOKEN")
+    backend: RobotBackend
+    if args.backend == "twin":
+        from robot.agent.twin import TwinRobot
+
+        backend = TwinRobot(seed=args.seed)
+    else:
+        try:
+            from robot.agent.ros2_node import RclpyTransport
+        except ImportError as error:
+            raise ValueError(f"the ros2 backend needs ROS 2 (rclpy) installed and sourced: {error}") from None
+        from robot.agent.ros2 import Ros2Robot
+
+        backend = Ros2Robot(RclpyTransport())
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    state_dir = args.state_dir or Path("data") / "agent" / args.name
+    limits = SafetyLimits.for_robot(stop_on_studio_lost=not args.keep_running_without_studio)
+    agent = Agent(backend, AgentOptions(args.studio, token, args.name, state_dir, limits=limits))
+    signal.signal(signal.SIGTERM, lambda *_: agent.shutdown())
+    print(f"dolly agent {args.name} ({args.backend}) connecting to {args.studio}", flush=True)
+    try:
+        agent.run_forever()
+    except KeyboardInterrupt:
+        pass
+    except TokenRefusedError as error:
+        print(f"dolly agent: {error}", file=sys.stderr)
+        return 3
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dolly",
@@ -592,6 +688,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_openapi(commands)
     _add_up(commands)
     _add_training(commands)
+    _add_agent(commands)
     return parser
 
 

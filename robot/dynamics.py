@@ -198,6 +198,11 @@ class BulletDynamics(Dynamics):
         self._state = self._read_state()
         return self._state
 
+    def brake(self) -> None:
+        """Drop the lagged motor set-points to zero: the next step drives to standstill at
+        the motors' torque limit, without the actuator lag (an e-stop)."""
+        self._command = DriveCommand(0.0, 0.0)
+
     @staticmethod
     def _turret_rate(rate: float, angle: float, limit: float) -> float:
         """Stop a turret motor that pushes into its end stop."""

@@ -10,7 +10,6 @@ failure when the subject is out of frame for over a second, the robot comes with
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -22,12 +21,13 @@ from robot.config import RewardCoefficients, TaskConfig
 from robot.dynamics import DriveCommand, Dynamics, make_dynamics
 from robot.framing import NOT_VISIBLE, AnalyticFraming, Framing, make_framing_sensor
 from robot.overlay import draw_framing_overlay
-from robot.reward import centre_error, coefficients_from, reward_features, signed_weights, weighted_terms
-from robot.spaces import ACTION_FIELDS, action_space, observation_bounds, observation_space, validate_task
+from robot.reward import coefficients_from
+from robot.shot import FAILURES, ShotTracker
+from robot.spaces import ACTION_FIELDS, action_space, observation_space, validate_task
 from robot.starts import StartPose, sample_start, validate_start_spec
 from robot.world import Lighting, World
 
-FAILURES = frozenset({"subject_lost", "too_close", "left_arena"})
+__all__ = ["FAILURES", "DollyInEnv"]
 _MAX_START_DRAWS = 50
 
 
@@ -84,7 +84,6 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
 
         self.observation_space = observation_space(self.task)
         self.action_space = action_space(self.task)
-        self._obs_low, self._obs_high = observation_bounds(self.task)
         self._action_size = len(ACTION_FIELDS[self.task])
 
         self.camera = PinholeCamera(self.config.camera)
@@ -93,7 +92,7 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         self.sensor = make_framing_sensor(sensor, self.camera, self.config.subject)
         # Starts are checked for visibility with the exact projection, whatever the sensor.
         self._start_check = AnalyticFraming(self.camera, self.config.subject)
-        self._weights = signed_weights(self.reward_coefficients)
+        self.shot = ShotTracker(self.task, self.config, self.reward_coefficients, self.max_steps)
 
         robot = self.config.robot
         self._action_scale = (
@@ -102,7 +101,6 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
             robot.max_pan_rate_rad_s,
             robot.max_tilt_rate_rad_s,
         )
-        self._lost_limit_steps = round(self.config.lost_subject_limit_s * self.config.control_hz)
         self._reset_bookkeeping()
 
     # -- lifecycle ------------------------------------------------------------------
@@ -115,14 +113,13 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
     def _reset_bookkeeping(self) -> None:
         self.start_pose: StartPose | None = None
         self.lighting = Lighting()
-        self.framing: Framing = NOT_VISIBLE
         self._camera_pose: CameraPose | None = None
-        self._prev_action = [0.0] * self._action_size
-        self._last_seen = (0.0, 0.0, -1.0)  # x_error, y_error, area_error
-        self._prev_area = 0.0
-        self._lost_steps = 0
-        self._steps = 0
-        self._outcome: str | None = None
+        self.shot.reset(NOT_VISIBLE)
+
+    @property
+    def framing(self) -> Framing:
+        """The framing measured at the last reset or step."""
+        return self.shot.framing
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -142,8 +139,8 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
             raise RuntimeError(f"no start of {spec!r} sees the subject; check StartConfig")
         self.start_pose = start
         self.lighting = Lighting.sample(self.np_random) if self.vary_lighting else Lighting()
-        self._prev_area = self._track_subject(self._measure())
-        return self._observation(), self._info({name: 0.0 for name in self._weights})
+        self.shot.reset(self._measure())
+        return self._observation(), self._info({name: 0.0 for name in self.shot.reward_term_names})
 
     def close(self) -> None:
         if self._world is not None:
@@ -154,8 +151,8 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.start_pose is None:
             raise RuntimeError("call reset() before step()")
-        if self._outcome is not None:
-            raise RuntimeError(f"the episode has ended ({self._outcome}); call reset()")
+        if self.shot.outcome is not None:
+            raise RuntimeError(f"the episode has ended ({self.shot.outcome}); call reset()")
         act = self._validated_action(action)
         scale = self._action_scale
         if self.full_control:
@@ -163,45 +160,10 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         else:
             command = DriveCommand(act[0] * scale[0], act[1] * scale[1])
         state = self.dynamics.step(command)
-        self._steps += 1
-        framing = self._measure()
-        area = self._track_subject(framing)
-        area_change = area - self._prev_area
-        self._prev_area = area
-
-        outcome = self._check_outcome(state.x_m, state.y_m, framing.visible, area)
-        self._outcome = outcome
-        prev = self._prev_action
-        features = reward_features(
-            area_change,
-            centre_error(self._last_seen[0], self._last_seen[1], framing.visible),
-            act[1] - prev[1],
-            act[2] - prev[2] if self.full_control else 0.0,
-            act[3] - prev[3] if self.full_control else 0.0,
-            outcome == "success",
-            outcome in FAILURES,
-        )
-        terms = weighted_terms(features, self._weights)
-        reward = sum(terms.values())
-        self._prev_action = act
-        terminated = outcome is not None and outcome != "timeout"
-        truncated = outcome == "timeout"
-        return self._observation(), float(reward), terminated, truncated, self._info(terms)
-
-    def _track_subject(self, framing: Framing) -> float:
-        """Remember the last framing errors seen and count unseen steps; returns the area."""
-        if not framing.visible:
-            self._lost_steps += 1
-            return 0.0
-        targets = self.config.targets
-        area = framing.area_pct
-        self._last_seen = (
-            (framing.x - targets.x) / targets.x,
-            (framing.y - targets.y) / targets.y,
-            area / targets.area_pct - 1.0,
-        )
-        self._lost_steps = 0
-        return area
+        score = self.shot.step(self._measure(), act, (state.x_m, state.y_m))
+        terminated = score.outcome is not None and score.outcome != "timeout"
+        truncated = score.outcome == "timeout"
+        return self._observation(), float(score.reward), terminated, truncated, self._info(score.terms)
 
     def _validated_action(self, action: Any) -> list[float]:
         """Reject malformed and non-finite actions; clip the rest to [-1, 1]."""
@@ -218,20 +180,6 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action contains NaN or infinite values: {values.tolist()}")
         return np.clip(values, -1.0, 1.0).tolist()
 
-    def _check_outcome(self, x_m: float, y_m: float, visible: bool, area: float) -> str | None:
-        cfg = self.config
-        if visible and area >= cfg.targets.area_pct:
-            return "success"
-        if self._lost_steps > self._lost_limit_steps:
-            return "subject_lost"
-        if math.hypot(x_m, y_m) < cfg.min_subject_distance_m:
-            return "too_close"
-        if abs(x_m) > cfg.arena_half_size_m or abs(y_m) > cfg.arena_half_size_m:
-            return "left_arena"
-        if self._steps >= self.max_steps:
-            return "timeout"
-        return None
-
     def _measure(self) -> Framing:
         pose = self.dynamics.camera_pose()
         world = None
@@ -239,30 +187,14 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
             world = self._get_world()
             self.dynamics.show_in(world)
         self._camera_pose = pose
-        self.framing = self.sensor.measure(pose, world, self.lighting)
-        return self.framing
+        return self.sensor.measure(pose, world, self.lighting)
 
     def _observation(self) -> np.ndarray:
-        state = self.dynamics.state
-        robot = self.config.robot
-        x_error, y_error, area_error = self._last_seen
-        values = [
-            x_error,
-            y_error,
-            area_error,
-            1.0 if self.framing.visible else 0.0,
-            state.speed_m_s / robot.max_speed_m_s,
-            state.yaw_rate_rad_s / robot.max_yaw_rate_rad_s,
-        ]
-        if self.full_control:
-            values += [state.pan_rad / robot.pan_limit_rad, state.tilt_rad / robot.tilt_limit_rad]
-        values += self._prev_action
-        observation = np.array(values, dtype=np.float32)
-        return np.clip(observation, self._obs_low, self._obs_high, out=observation)
+        return self.shot.observation(self.dynamics.state)
 
     def _info(self, terms: dict[str, float]) -> dict[str, Any]:
         if not self.full_info:
-            return {"outcome": self._outcome, "is_success": self._outcome == "success"}
+            return {"outcome": self.shot.outcome, "is_success": self.shot.outcome == "success"}
         state = self.dynamics.state
         framing = self.framing
         assert self.start_pose is not None
@@ -282,10 +214,10 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
             },
             "turret": {"pan": state.pan_rad, "tilt": state.tilt_rad},
             "reward_terms": terms,
-            "outcome": self._outcome,
-            "is_success": self._outcome == "success",
+            "outcome": self.shot.outcome,
+            "is_success": self.shot.outcome == "success",
             "start": self.start_pose.name,
-            "step": self._steps,
+            "step": self.shot.steps,
         }
 
     # -- rendering ------------------------------------------------------------------

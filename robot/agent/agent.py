@@ -1,0 +1,350 @@
+"""`dolly agent`: the robot's side of deployment.
+
+The agent connects out to the studio's `/ws/agent` (so a robot behind NAT works), says
+hello with its name, backend and capabilities, heartbeats, and reconnects with
+exponential backoff when the studio goes away. On `deploy` it downloads the ONNX file
+and the contract with its token, checks both (`robot.agent.policy`), keeps them on disk
+(so a restart of the studio or of the agent keeps the deployed policy) and reports
+ready or the reason it refused. On `run` it runs the control loop in a thread of its
+own; `estop` stops the robot from the network thread at once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import os
+import random
+import threading
+import time
+import urllib.error
+import urllib.request
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from urllib.parse import urljoin, urlsplit, urlunsplit
+
+from robot.agent.backend import RobotBackend
+from robot.agent.control import ControlLoop
+from robot.agent.policy import OnnxPolicy, PolicyRefusedError, RobotProfile, sha256_bytes
+from robot.agent.protocol import (
+    CLOSE_UNAUTHORISED,
+    AgentError,
+    Capabilities,
+    Deploy,
+    Deployed,
+    DeployStatus,
+    EStop,
+    Heartbeat,
+    Hello,
+    ProtocolError,
+    Run,
+    RunFinished,
+    StudioError,
+    Welcome,
+    parse_studio_message,
+)
+from robot.agent.safety import SafetyLimits
+from robot.config import TaskConfig
+
+log = logging.getLogger("dolly.agent")
+OUTBOX_SIZE = 2048
+"""Messages waiting for the network; past it, frames are dropped first (telemetry next)."""
+DOWNLOAD_LIMIT_BYTES = 64 * 1024 * 1024
+
+
+class TokenRefusedError(RuntimeError):
+    """The studio refused the agent's token: retrying will not help."""
+
+
+@dataclass(frozen=True)
+class AgentOptions:
+    studio_url: str
+    token: str
+    name: str
+    state_dir: Path
+    """Where the deployed policy is kept between restarts."""
+    heartbeat_s: float = 1.0
+    backoff_initial_s: float = 0.5
+    backoff_max_s: float = 10.0
+    limits: SafetyLimits | None = None
+
+
+def websocket_url(studio_url: str) -> str:
+    parts = urlsplit(studio_url)
+    scheme = {"http": "ws", "https": "wss"}.get(parts.scheme, parts.scheme)
+    return urlunsplit((scheme, parts.netloc, parts.path.rstrip("/") + "/ws/agent", "", ""))
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".partial")
+    with tmp.open("wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    tmp.replace(path)
+
+
+class Agent:
+    def __init__(self, backend: RobotBackend, options: AgentOptions, config: TaskConfig | None = None) -> None:
+        self.backend, self.options = backend, options
+        self.config = config or TaskConfig()
+        self.profile = RobotProfile.from_task_config(self.config)
+        self.policy: OnnxPolicy | None = None
+        self.control: ControlLoop | None = None
+        self.robot_id: int | None = None
+        self.connected = threading.Event()
+        self._run_thread: threading.Thread | None = None
+        self._shutdown = asyncio.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._outbox: asyncio.Queue[Any] | None = None
+        self.dropped = 0
+        self._deploys: set[asyncio.Task[None]] = set()
+        self.options.state_dir.mkdir(parents=True, exist_ok=True)
+        self._load_kept_policy()
+
+    # -- the kept policy -----------------------------------------------------------------
+    @property
+    def _policy_dir(self) -> Path:
+        return self.options.state_dir / "policy"
+
+    def _load_kept_policy(self) -> None:
+        if not (self._policy_dir / "contract.json").is_file():
+            return
+        try:
+            self._install(OnnxPolicy.from_folder(self._policy_dir, self.profile))
+            log.info("kept policy %s loaded", self.policy.policy_id if self.policy else "?")
+        except (PolicyRefusedError, OSError, ValueError) as error:
+            log.warning("the kept policy does not load (%s); waiting for a deploy", error)
+
+    def _install(self, policy: OnnxPolicy) -> None:
+        if self.control is not None:
+            self.control.close()
+        self.policy = policy
+        self.control = ControlLoop(self.backend, policy, self._emit, self.options.limits, self.config)
+
+    # -- outbound ------------------------------------------------------------------------
+    def _emit(self, message: Any) -> None:
+        """From any thread: queue a message for the studio (dropped while offline)."""
+        loop, outbox = self._loop, self._outbox
+        if loop is None or outbox is None or not self.connected.is_set():
+            self.dropped += 1
+            return
+        loop.call_soon_threadsafe(self._enqueue, message)
+
+    def _enqueue(self, message: Any) -> None:
+        assert self._outbox is not None
+        if self._outbox.full() or (message.type == "frame" and self._outbox.qsize() > OUTBOX_SIZE // 2):
+            self.dropped += 1
+            return
+        self._outbox.put_nowait(message)
+
+    # -- the connection ------------------------------------------------------------------
+    def hello(self) -> Hello:
+        deployed = None
+        if self.policy is not None:
+            deployed = Deployed(policy_id=self.policy.policy_id, sha256=self.policy.sha256)
+        return Hello(
+            name=self.options.name,
+            backend=self.backend.name,  # type: ignore[arg-type]
+            capabilities=Capabilities(
+                tasks=list(self.profile.tasks),  # type: ignore[arg-type]
+                control_hz=self.profile.control_hz,
+                starts=list(self.backend.starts),
+            ),
+            deployed=deployed,
+        )
+
+    def run_forever(self) -> None:
+        """Connect, serve, reconnect with backoff, until `shutdown` or the token is refused."""
+        self.backend.connect()
+        try:
+            asyncio.run(self._serve_forever())
+        finally:
+            if self.control is not None:
+                self.control.estop("the agent is shutting down")
+            if self._run_thread is not None:
+                self._run_thread.join(timeout=5)
+            if self.control is not None:
+                self.control.close()
+            self.backend.disconnect()
+
+    def shutdown(self) -> None:
+        if self._loop is not None:
+            self._loop.call_soon_threadsafe(self._shutdown.set)
+
+    async def _serve_forever(self) -> None:
+        from websockets.asyncio.client import connect
+        from websockets.exceptions import ConnectionClosed, InvalidStatus
+
+        self._loop = asyncio.get_running_loop()
+        backoff = self.options.backoff_initial_s
+        url = websocket_url(self.options.studio_url)
+        while not self._shutdown.is_set():
+            try:
+                async with connect(
+                    url,
+                    additional_headers={"Authorization": f"Bearer {self.options.token}"},
+                    max_size=None,
+                    open_timeout=5,
+                ) as socket:
+                    backoff = self.options.backoff_initial_s
+                    await self._session(socket)
+            except InvalidStatus as error:
+                if error.response.status_code in (401, 403):
+                    raise TokenRefusedError(f"the studio refused the token ({error.response.status_code})") from None
+                log.warning("studio answered %s; retrying", error.response.status_code)
+            except ConnectionClosed as error:
+                code = error.rcvd.code if error.rcvd is not None else None
+                if code == CLOSE_UNAUTHORISED:
+                    raise TokenRefusedError("the studio refused the token") from None
+                log.warning("connection closed (%s); reconnecting", code)
+            except (OSError, TimeoutError) as error:
+                log.warning("studio unreachable (%s); retrying in %.1f s", error, backoff)
+            finally:
+                if self.connected.is_set():
+                    self.connected.clear()
+                    if self.control is not None and self._run_active:
+                        self.control.studio_lost()
+            if self._shutdown.is_set():
+                break
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._shutdown.wait(), backoff * (0.8 + 0.4 * random.random()))
+            backoff = min(backoff * 2, self.options.backoff_max_s)
+
+    @property
+    def _run_active(self) -> bool:
+        return self._run_thread is not None and self._run_thread.is_alive()
+
+    async def _session(self, socket: Any) -> None:
+        await socket.send(self.hello().model_dump_json())
+        welcome = parse_studio_message(await asyncio.wait_for(socket.recv(), timeout=10))
+        if not isinstance(welcome, Welcome):
+            raise ProtocolError(f"expected welcome, got {welcome.type}")
+        self.robot_id = welcome.robot_id
+        self._outbox = asyncio.Queue(OUTBOX_SIZE)
+        self.connected.set()
+        log.info("connected to %s as robot %s", self.options.studio_url, welcome.robot_id)
+        tasks = [
+            asyncio.create_task(self._send_loop(socket)),
+            asyncio.create_task(self._heartbeat_loop(welcome.heartbeat_s)),
+            asyncio.create_task(self._receive_loop(socket)),
+            asyncio.create_task(self._shutdown.wait()),
+        ]
+        try:
+            done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+            for task in done:
+                if task.exception() is not None:
+                    raise task.exception()  # type: ignore[misc]
+        finally:
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+
+    async def _send_loop(self, socket: Any) -> None:
+        assert self._outbox is not None
+        while True:
+            message = await self._outbox.get()
+            await socket.send(message.model_dump_json())
+
+    async def _heartbeat_loop(self, every_s: float) -> None:
+        while True:
+            self._enqueue(Heartbeat(t=time.monotonic()))
+            await asyncio.sleep(every_s)
+
+    async def _receive_loop(self, socket: Any) -> None:
+        async for text in socket:
+            try:
+                message = parse_studio_message(text)
+            except ProtocolError as error:
+                self._enqueue(AgentError(detail=str(error)))
+                continue
+            if isinstance(message, EStop):
+                self.estop(message.reason)
+            elif isinstance(message, Deploy):
+                self._deploys.add(task := asyncio.create_task(self._deploy(message)))
+                task.add_done_callback(self._deploys.discard)
+            elif isinstance(message, Run):
+                self._start_run(message)
+            elif isinstance(message, StudioError):
+                log.warning("studio: %s", message.detail)
+
+    # -- commands ------------------------------------------------------------------------
+    def estop(self, reason: str = "") -> None:
+        if self.control is not None:
+            self.control.estop(reason)
+        else:
+            self.backend.stop()
+
+    def _download(self, path: str) -> bytes:
+        url = urljoin(self.options.studio_url.rstrip("/") + "/", path.lstrip("/"))
+        request = urllib.request.Request(url, headers={"Authorization": f"Bearer {self.options.token}"})
+        with urllib.request.urlopen(request, timeout=30) as response:
+            data: bytes = response.read(DOWNLOAD_LIMIT_BYTES + 1)
+        if len(data) > DOWNLOAD_LIMIT_BYTES:
+            raise PolicyRefusedError(f"the download from {path} is over {DOWNLOAD_LIMIT_BYTES} bytes")
+        return data
+
+    def deploy(self, order: Deploy) -> DeployStatus:
+        """Download, check and load a policy; keep it on disk. Blocking (call off the loop)."""
+        if self._run_active:
+            return DeployStatus(policy_id=order.policy_id, status="refused", reason="a run is in progress")
+        try:
+            onnx = self._download(order.onnx_url)
+            contract_bytes = self._download(order.contract_url)
+            contract = json.loads(contract_bytes)
+            if not isinstance(contract, dict):
+                raise PolicyRefusedError("the contract is not a JSON object")
+            if contract.get("policy_id") not in (None, order.policy_id):
+                raise PolicyRefusedError(
+                    f"the contract is for policy {contract.get('policy_id')}, not {order.policy_id}"
+                )
+            if sha256_bytes(onnx) != order.sha256:
+                raise PolicyRefusedError(
+                    f"the ONNX file's sha256 {sha256_bytes(onnx)[:12]}... is not the deployed {order.sha256[:12]}..."
+                )
+            policy = OnnxPolicy(onnx, contract, self.profile, expected_sha256=order.sha256)
+        except PolicyRefusedError as error:
+            return DeployStatus(policy_id=order.policy_id, status="refused", reason=str(error))
+        except (urllib.error.URLError, OSError, ValueError) as error:
+            return DeployStatus(policy_id=order.policy_id, status="error", reason=f"download failed: {error}")
+        folder = self._policy_dir
+        folder.mkdir(parents=True, exist_ok=True)
+        _write_atomically(folder / "policy.onnx", onnx)
+        _write_atomically(folder / "contract.json", contract_bytes)  # last: it marks the pair complete
+        self._install(policy)
+        return DeployStatus(policy_id=order.policy_id, status="ready", sha256=policy.sha256)
+
+    async def _deploy(self, order: Deploy) -> None:
+        status = await asyncio.to_thread(self.deploy, order)
+        log.info("deploy of policy %s: %s %s", order.policy_id, status.status, status.reason)
+        self._enqueue(status)
+
+    def _start_run(self, order: Run) -> None:
+        if self.control is None:
+            self._enqueue(AgentError(detail=f"run {order.run_id}: no policy is deployed"))
+            return
+        if self._run_active:
+            self._enqueue(AgentError(detail=f"run {order.run_id}: another run is in progress"))
+            return
+        if order.start not in self.backend.starts:
+            self._enqueue(
+                AgentError(detail=f"run {order.run_id}: this robot starts from {', '.join(self.backend.starts)}")
+            )
+            return
+        control = self.control
+
+        def work() -> None:
+            try:
+                finished = control.run(order)
+            except Exception as error:  # the robot is stopped by the loop's finally
+                log.exception("run %s failed", order.run_id)
+                finished = RunFinished(
+                    run_id=order.run_id, outcome="stopped", reason=f"error: {error}"[:500], steps=0, total_reward=0.0
+                )
+            self._emit(finished)
+
+        self._run_thread = threading.Thread(target=work, name=f"run-{order.run_id}", daemon=True)
+        self._run_thread.start()

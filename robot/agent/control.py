@@ -1,0 +1,194 @@
+"""The control loop: one run of a deployed policy on a robot, at the contract's rate.
+
+Each period: the observation from the robot (`ShotTracker`, exactly the training
+observation), the policy's action, the safety layer's clamp, the command to the
+robot, then the shot's score and the safety checks. The loop emits one telemetry
+message a step and a JPEG frame at `frame_hz`; a watchdog thread stops the robot
+when a period overruns the deadline, whatever the loop is stuck in.
+"""
+
+from __future__ import annotations
+
+import base64
+import time
+from collections.abc import Callable
+from typing import Any
+
+import cv2
+import numpy as np
+
+from robot.agent.backend import RobotBackend
+from robot.agent.policy import OnnxPolicy
+from robot.agent.protocol import (
+    Frame,
+    FramingSample,
+    PoseSample,
+    Run,
+    RunFinished,
+    RunStarted,
+    Safety,
+    Telemetry,
+)
+from robot.agent.safety import SafetyEventRecord, SafetyLayer, SafetyLimits, Watchdog
+from robot.config import RewardCoefficients, TaskConfig
+from robot.dynamics import DriveCommand
+from robot.shot import ShotTracker
+
+Emit = Callable[[Any], None]
+"""Where the loop's messages go (the agent's outbound queue); must not block."""
+JPEG_QUALITY = 70
+
+
+class ControlLoop:
+    """Runs episodes of `policy` on `backend`; `estop` (any thread) stops the current one."""
+
+    def __init__(
+        self,
+        backend: RobotBackend,
+        policy: OnnxPolicy,
+        emit: Emit,
+        limits: SafetyLimits | None = None,
+        config: TaskConfig | None = None,
+    ) -> None:
+        self.backend, self.policy, self.emit = backend, policy, emit
+        self.config = config or TaskConfig()
+        self.hz = int(policy.contract["control_hz"])
+        self.dt_s = 1.0 / self.hz
+        self.safety = SafetyLayer(limits or SafetyLimits.for_robot(self.config), self.dt_s)
+        self.task = policy.task
+        self._scale = (
+            self.config.robot.max_speed_m_s,
+            self.config.robot.max_yaw_rate_rad_s,
+            self.config.robot.max_pan_rate_rad_s,
+            self.config.robot.max_tilt_rate_rad_s,
+        )
+        self.stopped_at: float | None = None
+        """When the robot was last told to stop (monotonic), for the e-stop's latency."""
+        self.watchdog = Watchdog(self.safety.limits.deadline_s, self._on_watchdog)
+
+    # -- stops from any thread -----------------------------------------------------------
+    def estop(self, reason: str = "") -> None:
+        """Stop the robot now (not at the next period) and end the run."""
+        self.backend.stop()
+        self.stopped_at = time.monotonic()
+        self.safety.request_stop("estop", reason or "e-stop from the studio")
+
+    def studio_lost(self) -> None:
+        if self.safety.limits.stop_on_studio_lost:
+            self.backend.stop()
+            self.stopped_at = time.monotonic()
+            self.safety.request_stop("studio_lost", "the connection to the studio was lost")
+
+    def _on_watchdog(self, late_s: float) -> None:
+        self.backend.stop()
+        self.stopped_at = time.monotonic()
+        self.safety.request_stop("watchdog", f"the control loop missed its deadline by {late_s * 1000:.0f} ms")
+
+    def close(self) -> None:
+        self.watchdog.close()
+
+    # -- one run ---------------------------------------------------------------------
+    def _command(self, action: np.ndarray) -> DriveCommand:
+        scale = self._scale
+        if self.task == "full":
+            return DriveCommand(*(float(a) * s for a, s in zip(action, scale, strict=True)))
+        return DriveCommand(float(action[0]) * scale[0], float(action[1]) * scale[1])
+
+    def _normalised(self, command: DriveCommand) -> list[float]:
+        size = len(self.policy.contract["action"]["fields"])
+        return [value / scale for value, scale in zip(command[:size], self._scale[:size], strict=True)]
+
+    def _frame(self, run_id: int, step: int, image: np.ndarray | None) -> None:
+        if image is None:
+            return
+        ok, jpeg = cv2.imencode(".jpg", image[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        if ok:
+            self.emit(Frame(run_id=run_id, step=step, jpeg_b64=base64.b64encode(jpeg.tobytes()).decode()))
+
+    def _safety_event(self, run_id: int, step: int, record: SafetyEventRecord) -> None:
+        self.emit(Safety(run_id=run_id, event=record.event, detail=record.detail, step=step))  # type: ignore[arg-type]
+
+    def run(self, order: Run, reward: RewardCoefficients | None = None) -> RunFinished:
+        backend, policy, safety = self.backend, self.policy, self.safety
+        realtime = order.realtime or backend.name != "twin"
+        max_steps = int(order.max_seconds * self.hz)
+        tracker = ShotTracker(self.task, self.config, reward or RewardCoefficients(), max_steps)
+        backend.reset(order.start, order.seed)
+        safety.begin(order.max_seconds)
+        observation = backend.get_observation()
+        tracker.reset(observation.framing)
+        self.emit(RunStarted(run_id=order.run_id, start=order.start, seed=order.seed))
+        frame_every = max(1, round(self.hz / order.frame_hz)) if order.frame_hz > 0 else 0
+        if frame_every:
+            self._frame(order.run_id, 0, observation.image)
+        total, clamped, outcome, reason = 0.0, 0, "timeout", ""
+        started = last = time.monotonic()
+        next_tick = started + self.dt_s
+        if realtime:
+            self.watchdog.arm()
+        try:
+            while True:
+                obs_vector = tracker.observation(observation.state)
+                tick = time.perf_counter()
+                action = policy.act(obs_vector)
+                inference_ms = (time.perf_counter() - tick) * 1000
+                command, event = safety.filter(self._command(action))
+                if event is not None and event.stops:
+                    outcome, reason = "stopped", event.event
+                    self._safety_event(order.run_id, tracker.steps, event)
+                    break
+                if event is not None:
+                    clamped += 1
+                    if clamped == 1 or clamped % 30 == 0:  # the first, then once a second: not every step
+                        self._safety_event(order.run_id, tracker.steps, event)
+                # The period is measured where it matters: when the command reaches the robot.
+                sent_at = time.monotonic()
+                backend.send_action(command)
+                observation = backend.get_observation()
+                state = observation.state
+                position = (state.x_m, state.y_m) if observation.position_known else None
+                applied = self._normalised(command)
+                score = tracker.step(observation.framing, applied, position)
+                total += score.reward
+                now = time.monotonic()
+                self.emit(
+                    Telemetry(
+                        run_id=order.run_id,
+                        step=tracker.steps,
+                        t=now - started,
+                        framing=FramingSample(**observation.framing.as_dict()),  # type: ignore[arg-type]
+                        pose=PoseSample(
+                            x=state.x_m, y=state.y_m, yaw=state.yaw_rad, pan=state.pan_rad, tilt=state.tilt_rad
+                        ),
+                        action=applied,
+                        reward=score.reward,
+                        inference_ms=inference_ms,
+                        loop_ms=(sent_at - last) * 1000,
+                    )
+                )
+                last = sent_at
+                if frame_every and tracker.steps % frame_every == 0:
+                    self._frame(order.run_id, tracker.steps, observation.image)
+                if score.outcome is not None:
+                    outcome = score.outcome
+                    break
+                stop = safety.check(
+                    observation.framing.visible, now if realtime else started + tracker.steps * self.dt_s
+                )
+                if stop is not None:
+                    outcome, reason = "stopped", stop.event
+                    self._safety_event(order.run_id, tracker.steps, stop)
+                    break
+                self.watchdog.feed()
+                if realtime:
+                    # Sleep to the next tick, waking at once on a stop request.
+                    safety.wait_for_stop(max(0.0, next_tick - time.monotonic()))
+                    next_tick += self.dt_s
+                    if time.monotonic() > next_tick:  # fell behind: skip ticks, never burst
+                        next_tick = time.monotonic() + self.dt_s
+        finally:
+            self.watchdog.disarm()
+            backend.stop()
+            if self.stopped_at is None or outcome != "stopped":
+                self.stopped_at = time.monotonic()
+        return RunFinished(run_id=order.run_id, outcome=outcome, reason=reason, steps=tracker.steps, total_reward=total)

@@ -1,0 +1,131 @@
+"""A deployed policy on the twin through the control loop: telemetry, the twin's
+randomisation, the e-stop and the watchdog."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from robot.agent.control import ControlLoop
+from robot.agent.policy import OnnxPolicy, RobotProfile
+from robot.agent.protocol import Frame, Run, RunStarted, Safety, Telemetry
+from robot.agent.twin import TwinConfig, TwinRobot
+from robot.dynamics import DriveCommand
+
+
+@pytest.fixture
+def twin():
+    robot = TwinRobot(seed=3)
+    robot.connect()
+    yield robot
+    robot.disconnect()
+
+
+@pytest.fixture
+def policy(base_policy_folder):
+    return OnnxPolicy.from_folder(base_policy_folder, RobotProfile.from_task_config())
+
+
+def test_a_run_streams_one_telemetry_message_a_step_and_frames_at_their_rate(twin, policy):
+    messages: list = []
+    loop = ControlLoop(twin, policy, messages.append)
+    try:
+        done = loop.run(Run(run_id=4, start="P3", seed=1, max_seconds=2, realtime=False, frame_hz=10))
+    finally:
+        loop.close()
+    telemetry = [m for m in messages if isinstance(m, Telemetry)]
+    assert isinstance(messages[0], RunStarted) and messages[0].start == "P3"
+    assert [m.step for m in telemetry] == list(range(1, done.steps + 1))
+    assert done.total_reward == pytest.approx(sum(m.reward for m in telemetry))
+    assert all(np.all(np.abs(m.action) <= 1) for m in telemetry)
+    frames = [m for m in messages if isinstance(m, Frame)]
+    assert len(frames) == pytest.approx(1 + done.steps / 3, abs=1)
+    # The twin starts where P3 is: about 7 m south of the subject, facing it.
+    assert telemetry[0].pose.y == pytest.approx(-7.0, abs=0.3)
+    assert done.outcome in ("success", "timeout", "stopped", "subject_lost", "too_close", "left_arena")
+
+
+def test_the_twin_differs_from_run_to_run_and_from_the_training_sim(twin):
+    draws = []
+    for seed in range(6):
+        twin.reset("P3", seed)
+        draws.append(dict(twin.draw))
+    config = TwinConfig()
+    for name, (low, high) in (("friction", config.friction_range), ("motor_lag_s", config.motor_lag_range_s)):
+        values = [d[name] for d in draws]
+        assert all(low <= v <= high for v in values) and len(set(values)) == len(values)
+    assert {d["latency_steps"] for d in draws} <= {1, 2}
+    # The same seed is the same twin: runs are repeatable.
+    twin.reset("P3", 2)
+    assert twin.draw == draws[2]
+
+
+def test_commands_reach_the_twins_motors_one_to_two_steps_late(twin):
+    twin.reset("P3", 0)
+    twin.send_action(DriveCommand(0.5, 0.0))
+    first = twin.get_observation().state.speed_m_s
+    for _ in range(10):
+        twin.send_action(DriveCommand(0.5, 0.0))
+    later = twin.get_observation().state.speed_m_s
+    assert abs(first) < 0.02 and later > 0.2
+
+
+def test_an_estop_stops_the_twin_within_100_ms_mid_run(twin, policy):
+    loop = ControlLoop(twin, policy, lambda _: None)
+    pressed: list[float] = []
+
+    def press() -> None:
+        pressed.append(time.monotonic())
+        loop.estop("test")
+
+    threading.Timer(0.5, press).start()
+    try:
+        done = loop.run(Run(run_id=1, start="P1", seed=0, max_seconds=10, realtime=True, frame_hz=0))
+        returned = time.monotonic()
+    finally:
+        loop.close()
+    assert (done.outcome, done.reason) == ("stopped", "estop")
+    assert twin.stopped
+    assert loop.stopped_at is not None and loop.stopped_at - pressed[0] < 0.1
+    assert returned - pressed[0] < 0.1
+    twin.send_action(DriveCommand(0.5, 1.0))  # stopped: commands are ignored until the next run
+    speeds = []
+    for _ in range(5):
+        twin.send_action(DriveCommand(0.5, 1.0))
+        speeds.append(abs(twin.get_observation().state.speed_m_s))
+    assert speeds[-1] < 0.05
+
+
+class StallingTwin(TwinRobot):
+    """A twin whose driver hangs once, mid-run, for 0.4 s."""
+
+    def __init__(self) -> None:
+        super().__init__(seed=0)
+        self.calls = 0
+        self.stopped_during_stall = False
+
+    def get_observation(self):
+        self.calls += 1
+        if self.calls == 15:
+            time.sleep(0.4)
+            self.stopped_during_stall = self.stopped
+        return super().get_observation()
+
+
+def test_the_watchdog_stops_a_stalled_loop(base_policy_folder):
+    robot = StallingTwin()
+    robot.connect()
+    messages: list = []
+    policy = OnnxPolicy.from_folder(base_policy_folder, RobotProfile.from_task_config())
+    loop = ControlLoop(robot, policy, messages.append)
+    try:
+        done = loop.run(Run(run_id=2, start="P3", seed=0, max_seconds=10, realtime=True, frame_hz=0))
+    finally:
+        loop.close()
+        robot.disconnect()
+    assert robot.stopped_during_stall  # the robot was stopped while the loop was stuck
+    assert (done.outcome, done.reason) == ("stopped", "watchdog")
+    assert any(isinstance(m, Safety) and m.event == "watchdog" and "deadline" in m.detail for m in messages)
