@@ -71,13 +71,15 @@ class DeterministicPolicy(torch.nn.Module):
         if self.obs_clip is not None:
             obs = torch.clamp(obs, -self.obs_clip, self.obs_clip)
         policy = self.policy
+        # The extractors are called directly, not through SB3's `extract_features`: for a
+        # flat float32 Box its preprocessing is a cast to float32, which would keep the
+        # float64 reference of `parity_report` from being float64.
         if isinstance(policy, ActorCriticPolicy):
-            features = policy.extract_features(obs, policy.pi_features_extractor)
-            assert isinstance(features, torch.Tensor)  # one extractor for a flat Box observation
+            features = policy.pi_features_extractor(obs)
             latent = policy.mlp_extractor.forward_actor(features)
             action = policy.action_net(latent)  # the Gaussian's mean: the deterministic action
         elif isinstance(policy, TD3Policy):
-            action = policy.actor(obs)  # tanh-squashed in [-1, 1]
+            action = policy.actor.mu(policy.actor.features_extractor(obs))  # tanh-squashed in [-1, 1]
             action = self.action_low + (action + 1.0) * 0.5 * (self.action_high - self.action_low)
         else:  # pragma: no cover - the four learners make only these
             raise TypeError(f"cannot export a {type(policy).__name__}")
@@ -106,12 +108,41 @@ def export_onnx(policy: BasePolicy, path: Path, **normaliser: Any) -> Path:
 
 def parity_error(policy: BasePolicy, onnx_path: Path, observations: np.ndarray) -> float:
     """Largest difference between onnxruntime's actions and SB3's `predict` on `observations`."""
+    return parity_report(policy, onnx_path, observations)["onnx_vs_sb3"]
+
+
+def parity_report(policy: BasePolicy, onnx_path: Path, observations: np.ndarray, **normaliser: Any) -> dict[str, float]:
+    """Largest differences between onnxruntime's actions, SB3's `predict`, and the same
+    network evaluated in float64 (the exact function, up to float64 rounding).
+
+    Both runtimes compute in float32 and sum in different orders, so on wide trained
+    networks (TD3's 256 x 256) they part by about 1e-5 even when the graph is right:
+    `onnx_vs_exact` tells a float32 rounding difference from a wrong export.
+    """
+    import copy
+
     import onnxruntime
 
     session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     ours = session.run(["action"], {"obs": observations.astype(np.float32)})[0]
     theirs, _ = policy.predict(observations, deterministic=True)
-    return float(np.max(np.abs(ours - theirs)))
+    exact_module = copy.deepcopy(DeterministicPolicy(policy, **normaliser)).double().eval()
+    with torch.no_grad():
+        exact = exact_module(torch.as_tensor(observations, dtype=torch.float64)).numpy()
+    return {
+        "onnx_vs_sb3": float(np.max(np.abs(ours - theirs))),
+        "onnx_vs_exact": float(np.max(np.abs(ours - exact))),
+        "sb3_vs_exact": float(np.max(np.abs(theirs - exact))),
+    }
+
+
+def parity_holds(report: dict[str, float], tolerance: float = PARITY_TOLERANCE) -> bool:
+    """Parity with SB3's `predict` within `tolerance`; or, where float32 rounding alone
+    parts them by more, the ONNX graph within `tolerance` of the exact function and no
+    further from it than SB3 is."""
+    if report["onnx_vs_sb3"] <= tolerance:
+        return True
+    return report["onnx_vs_exact"] <= tolerance and report["onnx_vs_exact"] <= report["sb3_vs_exact"]
 
 
 def parity_observations(task: str, count: int = 1000, seed: int = 0) -> np.ndarray:

@@ -32,11 +32,11 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
     from worker.algorithms import make_learner
     from worker.evaluation import evaluate, sb3_policy_callable
     from worker.export import (
-        PARITY_TOLERANCE,
         export_onnx,
         make_contract,
-        parity_error,
+        parity_holds,
         parity_observations,
+        parity_report,
         sha256_file,
         write_contract,
     )
@@ -63,15 +63,22 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
     try:
         model = learner.save(folder / "model.zip")
         onnx = export_onnx(learner.policy, folder / "policy.onnx")
-        error = parity_error(learner.policy, onnx, parity_observations(config.task))
-        if error > PARITY_TOLERANCE:
-            raise RuntimeError(f"the ONNX export differs from SB3's predict by {error:.2e} (> {PARITY_TOLERANCE})")
+        parity = parity_report(learner.policy, onnx, parity_observations(config.task))
+        if not parity_holds(parity):
+            raise RuntimeError(
+                f"the ONNX export differs from SB3's predict by {parity['onnx_vs_sb3']:.2e} and from the exact "
+                f"(float64) network by {parity['onnx_vs_exact']:.2e}: the export is wrong"
+            )
+        error = parity["onnx_vs_sb3"]
         contract = write_contract(make_contract(config.task, config.algo, policy.id, onnx), folder / "contract.json")
         ctx.log(
-            f"exported: ONNX parity {error:.1e} on 1000 observations; evaluating on {config.eval.episodes} episodes"
+            f"exported: ONNX parity {error:.1e} with SB3's predict on 1000 observations "
+            f"({parity['onnx_vs_exact']:.1e} from the float64 network, SB3 {parity['sb3_vs_exact']:.1e}); "
+            f"evaluating on {config.eval.episodes} episodes"
         )
         metrics = evaluate(lambda: sb3_policy_callable(learner.policy), config.task, config.eval)
         metrics["onnx_parity_max_abs_error"] = error
+        metrics["onnx_parity"] = parity
         artifacts = {
             name: {"file": path.name, "sha256": sha256_file(path)}
             for name, path in (("model", model), ("onnx", onnx), ("contract", contract))

@@ -33,7 +33,7 @@ def test_the_onnx_export_matches_sb3_predict(algo, tmp_path):
     from stable_baselines3 import PPO, TD3
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    from worker.export import export_onnx, parity_error, parity_observations
+    from worker.export import export_onnx, parity_error, parity_holds, parity_observations, parity_report
 
     env = DollyInEnv(task="full")
     if algo == "ppo":
@@ -43,7 +43,22 @@ def test_the_onnx_export_matches_sb3_predict(algo, tmp_path):
     else:
         policy = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 1e-3)
     path = export_onnx(policy, tmp_path / "policy.onnx")
-    assert parity_error(policy, path, parity_observations("full", 1000)) <= 1e-5
+    observations = parity_observations("full", 1000)
+    assert parity_error(policy, path, observations) <= 1e-5
+    report = parity_report(policy, path, observations)
+    assert report["onnx_vs_exact"] <= 1e-5 and parity_holds(report)
+
+
+def test_parity_tells_float32_rounding_from_a_wrong_export():
+    from worker.export import parity_holds
+
+    # Within 1e-5 of SB3: fine. Further, but the graph is the exact function and SB3's own
+    # float32 rounding is the difference (TD3's wide nets): fine. Further from the exact
+    # function than SB3 is, or far from it: a wrong export.
+    assert parity_holds({"onnx_vs_sb3": 8e-6, "onnx_vs_exact": 9e-6, "sb3_vs_exact": 1e-6})
+    assert parity_holds({"onnx_vs_sb3": 1.1e-5, "onnx_vs_exact": 4e-6, "sb3_vs_exact": 7e-6})
+    assert not parity_holds({"onnx_vs_sb3": 1.1e-5, "onnx_vs_exact": 8e-6, "sb3_vs_exact": 3e-6})
+    assert not parity_holds({"onnx_vs_sb3": 0.2, "onnx_vs_exact": 0.2, "sb3_vs_exact": 1e-6})
 
 
 @pytest.mark.slow
