@@ -10,10 +10,11 @@ from fastapi import FastAPI, Request
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.api.routes import datasets, demos, health, jobs, policies, teleop, viewer
+from app.api.routes import agent, datasets, demos, health, jobs, live, policies, robots, runs, teleop, viewer
 from app.core.config import Settings, get_settings
 from app.demo_files import DemoFileError
 from app.library import ConflictError, NotFoundError
+from app.robots.hub import RobotHub
 from app.studio import Studio
 
 API_VERSION = "0.1.0"
@@ -24,7 +25,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # Built here, on the event loop it serves, from the studio the app holds now (tests
+        # may swap it in after create_app); it fails runs a stopped server left behind.
+        app.state.robots = RobotHub(app.state.studio)
         yield
+        await app.state.robots.close()
         app.state.studio.close()
 
     app = FastAPI(
@@ -54,7 +59,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(jobs.router, prefix="/api")
     app.include_router(policies.router, prefix="/api")
     app.include_router(viewer.router, prefix="/api")
+    app.include_router(robots.router, prefix="/api")
+    app.include_router(runs.router, prefix="/api")
     app.include_router(teleop.router)
+    app.include_router(agent.router)
+    app.include_router(live.router)
     _serve_frontend(app, settings.frontend_dir)
     return app
 

@@ -48,6 +48,8 @@ class Settings(BaseSettings):
     """How often a worker refreshes the heartbeat of the job it runs (and checks for cancel)."""
     worker_stale_after_s: float = Field(default=30.0, gt=0)
     """A running job whose heartbeat is older than this lost its worker and is queued again."""
+    agent_heartbeat_s: float = Field(default=1.0, gt=0, le=60)
+    """How often a robot agent heartbeats (told in `welcome`); three missed and it shows offline."""
     viewer_port: int = Field(default=8080, ge=1, le=65535)
     """Port of the 3D viewer (viser) that `dolly up` starts beside the API."""
     frontend_dir: Path = Path(__file__).resolve().parents[2] / "frontend" / "dist"
@@ -68,6 +70,11 @@ class Settings(BaseSettings):
     @property
     def exports_dir(self) -> Path:
         return self.data_dir / "exports"
+
+    @property
+    def runs_dir(self) -> Path:
+        """Per-step series of robot runs (`app.robots.runs`)."""
+        return self.data_dir / "runs"
 
     @property
     def max_upload_bytes(self) -> int:

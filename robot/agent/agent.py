@@ -172,8 +172,12 @@ class Agent:
             self.backend.disconnect()
 
     def shutdown(self) -> None:
-        if self._loop is not None:
-            self._loop.call_soon_threadsafe(self._shutdown.set)
+        """From any thread (a signal handler, a test): stop serving and return from
+        `run_forever`. A no-op once it has returned."""
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            with contextlib.suppress(RuntimeError):  # closed between the check and the call
+                loop.call_soon_threadsafe(self._shutdown.set)
 
     async def _serve_forever(self) -> None:
         from websockets.asyncio.client import connect
@@ -324,14 +328,15 @@ class Agent:
 
     def _start_run(self, order: Run) -> None:
         if self.control is None:
-            self._enqueue(AgentError(detail=f"run {order.run_id}: no policy is deployed"))
+            self._enqueue(AgentError(run_id=order.run_id, detail=f"run {order.run_id}: no policy is deployed"))
             return
         if self._run_active:
-            self._enqueue(AgentError(detail=f"run {order.run_id}: another run is in progress"))
+            self._enqueue(AgentError(run_id=order.run_id, detail=f"run {order.run_id}: another run is in progress"))
             return
         if order.start not in self.backend.starts:
+            starts = ", ".join(self.backend.starts)
             self._enqueue(
-                AgentError(detail=f"run {order.run_id}: this robot starts from {', '.join(self.backend.starts)}")
+                AgentError(run_id=order.run_id, detail=f"run {order.run_id}: this robot starts from {starts}")
             )
             return
         control = self.control

@@ -44,8 +44,9 @@ class RobotBackend(abc.ABC):
     def disconnect(self) -> None: ...
 
     @abc.abstractmethod
-    def reset(self, start: str, seed: int | None) -> None:
-        """Get ready for a run from `start` (the twin places itself; a real robot stays)."""
+    def reset(self, start: str, seed: int | None, task: str = "base") -> None:
+        """Get ready for a run of `task` from `start` (the twin places itself, with the
+        turret as the training env starts it; a real robot stays where it is)."""
 
     @abc.abstractmethod
     def get_observation(self) -> RobotObservation: ...

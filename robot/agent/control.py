@@ -113,7 +113,7 @@ class ControlLoop:
         realtime = order.realtime or backend.name != "twin"
         max_steps = int(order.max_seconds * self.hz)
         tracker = ShotTracker(self.task, self.config, reward or RewardCoefficients(), max_steps)
-        backend.reset(order.start, order.seed)
+        backend.reset(order.start, order.seed, self.task)
         safety.begin(order.max_seconds)
         observation = backend.get_observation()
         tracker.reset(observation.framing)

@@ -148,6 +148,8 @@ class RunFinished(_Message):
 class AgentError(_Message):
     type: Literal["error"] = "error"
     detail: str = Field(max_length=2000)
+    run_id: int | None = None
+    """The run the error is about (a run the agent refused to start), if any."""
 
 
 AgentMessage = Annotated[
@@ -210,8 +212,9 @@ class ProtocolError(ValueError):
 
 
 def _parse(adapter: TypeAdapter[Any], text: str | bytes) -> Any:
-    if len(text) > MAX_MESSAGE_BYTES:
-        raise ProtocolError(f"message of {len(text)} bytes is over the limit of {MAX_MESSAGE_BYTES}")
+    size = len(text.encode() if isinstance(text, str) else text)
+    if size > MAX_MESSAGE_BYTES:
+        raise ProtocolError(f"message of {size} bytes is over the limit of {MAX_MESSAGE_BYTES}")
     try:
         return adapter.validate_json(text)
     except ValidationError as error:

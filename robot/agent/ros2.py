@@ -159,7 +159,7 @@ class Ros2Robot(RobotBackend):
         self.stop()
         self.transport.close()
 
-    def reset(self, start: str, seed: int | None) -> None:
+    def reset(self, start: str, seed: int | None, task: str = "base") -> None:
         if start != "here":
             raise ValueError(f"a real robot runs from where it stands ('here'), not {start!r}")
         joints = self.transport.latest_joints()

@@ -79,14 +79,16 @@ class TwinRobot(RobotBackend):
             raise RuntimeError("the twin is not connected")
         return self._world, self._dynamics
 
-    def reset(self, start: str, seed: int | None) -> None:
+    def reset(self, start: str, seed: int | None, task: str = "base") -> None:
         world, dynamics = self._parts
         if start not in self.starts:
             raise ValueError(f"the twin starts from {', '.join(self.starts)}, not {start!r}")
         rng = np.random.default_rng(seed) if seed is not None else self._rng
         twin = self.twin
         start_pose = sample_start(validate_start_spec(start), rng, self.config.starts)
-        tilt = self.config.base_tilt_rad
+        # As `DollyInEnv.reset`: Base control has no tilt action, so the camera is set to
+        # the fixed tilt; Full control starts level.
+        tilt = self.config.base_tilt_rad if task == "base" else 0.0
         dynamics.reset(start_pose.x_m, start_pose.y_m, start_pose.yaw_rad, 0.0, tilt)
         friction = float(rng.uniform(*twin.friction_range))
         mass_scale = float(rng.uniform(*twin.mass_scale_range))

@@ -24,7 +24,7 @@ def test_the_migrated_schema_is_the_models_schema(studio):
     with studio.db.engine.connect() as connection:
         context = MigrationContext.configure(connection, opts={"compare_type": True})
         assert compare_metadata(context, SQLModel.metadata) == []
-        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0003"
+        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0004"
 
 
 def test_a_database_of_the_first_migration_upgrades_with_nothing_lost(settings):
@@ -63,7 +63,7 @@ def test_a_database_of_the_first_migration_upgrades_with_nothing_lost(settings):
     finally:
         studio.close()
     connection = sqlite3.connect(settings.data_dir / "studio.db")
-    assert connection.execute("SELECT version_num FROM alembic_version").fetchone() == ("0003",)
+    assert connection.execute("SELECT version_num FROM alembic_version").fetchone() == ("0004",)
     assert connection.execute("SELECT count(*) FROM demo_tags").fetchone() == (3,)
 
 

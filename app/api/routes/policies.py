@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, status
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, PlainTextResponse
 from pydantic import BaseModel
 
 from app.api.deps import StudioDep
 from app.models import Policy
 from app.policies import PolicyNotFoundError, PolicyRegistry
+from app.robots.runs import RunStore
+from app.sim2real import RunRecord, Sim2RealReport, make_report, to_markdown
 
 router = APIRouter(prefix="/policies", tags=["policies"])
 
@@ -88,3 +90,44 @@ def get_contract(studio: StudioDep, policy_id: PolicyId) -> FileResponse:
 def get_model(studio: StudioDep, policy_id: PolicyId) -> FileResponse:
     """The SB3 zip (for further training or analysis; robots run the ONNX file)."""
     return _artifact(studio, policy_id, "model", "application/zip")
+
+
+@router.get(
+    "/{policy_id}/sim2real",
+    response_model=Sim2RealReport,
+    responses={200: {"content": {"text/markdown": {"schema": {"type": "string"}}}}},
+)
+def get_sim2real(
+    studio: StudioDep,
+    policy_id: PolicyId,
+    output: Annotated[Literal["json", "markdown"], Query(alias="format")] = "json",
+    robot_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+    campaign_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+) -> Any:
+    """The paper's sim-to-real tables (II-V) from the policy's runs that ran to an outcome
+    (finished, or stopped by the safety layer), on one robot or all, in one campaign or
+    all: per canonical start, sim vs real reward, final framing and SRCC; the framing
+    errors; the success rate from random starts. `format=markdown` answers the tables."""
+    try:
+        PolicyRegistry(studio.db).get(policy_id)
+    except PolicyNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+    store = RunStore(studio.db, studio.settings.runs_dir)
+    records = []
+    for run in store.ended(policy_id, robot_id, campaign_id):
+        assert run.id is not None
+        document = store.read_series(run.id) or {}
+        records.append(
+            RunRecord(
+                start=run.start,
+                outcome=run.outcome,
+                total_reward=run.total_reward,
+                sim_total_reward=run.sim_total_reward,
+                real=document.get("real", {}),
+                sim=document.get("sim", {}),
+            )
+        )
+    report = make_report(records, policy_id, robot_id, campaign_id)
+    if output == "markdown":
+        return PlainTextResponse(to_markdown(report), media_type="text/markdown")
+    return report

@@ -513,6 +513,29 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/policies/{policy_id}/sim2real": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Sim2Real
+         * @description The paper's sim-to-real tables (II-V) from the policy's runs that ran to an outcome
+         *     (finished, or stopped by the safety layer), on one robot or all, in one campaign or
+         *     all: per canonical start, sim vs real reward, final framing and SRCC; the framing
+         *     errors; the success rate from random starts. `format=markdown` answers the tables.
+         */
+        get: operations["get_sim2real_api_policies__policy_id__sim2real_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/viewer": {
         parameters: {
             query?: never;
@@ -570,6 +593,243 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/robots": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** List Robots */
+        get: operations["list_robots_api_robots_get"];
+        put?: never;
+        /**
+         * Create Robot
+         * @description Register a robot; the answer holds its token, shown this once. 409 on a taken name.
+         */
+        post: operations["create_robot_api_robots_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/robots/{robot_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Get Robot */
+        get: operations["get_robot_api_robots__robot_id__get"];
+        put?: never;
+        post?: never;
+        /**
+         * Delete Robot
+         * @description Delete the robot with its runs and their series; its agent is stopped and disconnected.
+         */
+        delete: operations["delete_robot_api_robots__robot_id__delete"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/robots/{robot_id}/token": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Rotate Token
+         * @description A new token, shown this once; the old one stops working now and its connection closes.
+         */
+        post: operations["rotate_token_api_robots__robot_id__token_post"];
+        /**
+         * Revoke Token
+         * @description Refuse the robot's token from now on (rotate to let it back); its connection closes.
+         */
+        delete: operations["revoke_token_api_robots__robot_id__token_delete"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/robots/{robot_id}/policy/onnx": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Deployed Onnx
+         * @description The deployed policy's ONNX file, for the robot's agent (its token required).
+         */
+        get: operations["get_deployed_onnx_api_robots__robot_id__policy_onnx_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/robots/{robot_id}/policy/contract": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Deployed Contract
+         * @description The deployed policy's contract, for the robot's agent (its token required).
+         */
+        get: operations["get_deployed_contract_api_robots__robot_id__policy_contract_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/robots/{robot_id}/deploy": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Deploy
+         * @description Push a policy to the robot: its deploy status is pending until the agent answers
+         *     ready, refused or error. 404 for an unknown policy; 409 when the robot is offline,
+         *     busy, or does not run the policy's task.
+         */
+        post: operations["deploy_api_robots__robot_id__deploy_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/robots/{robot_id}/run": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Start Run
+         * @description Run the deployed policy once. 409 when the robot is offline, has no policy ready,
+         *     or a run (or a campaign) is in progress.
+         */
+        post: operations["start_run_api_robots__robot_id__run_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/robots/{robot_id}/estop": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Estop
+         * @description Stop the robot now (with or without a run) and cancel its campaign. The message is
+         *     sent before anything else is looked up; 409 when the robot is not connected.
+         */
+        post: operations["estop_api_robots__robot_id__estop_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/robots/{robot_id}/sim2real": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Campaign
+         * @description The robot's newest campaign's progress (the tables: GET /api/policies/{id}/sim2real).
+         */
+        get: operations["get_campaign_api_robots__robot_id__sim2real_get"];
+        put?: never;
+        /**
+         * Start Campaign
+         * @description Run the paper's sim-to-real evaluation on the robot: `runs_per_start` runs from
+         *     each of P1, P3 and P5, then `random_runs` from random starts. 409 when the robot is
+         *     offline, has no policy ready, is busy, or cannot start from those starts.
+         */
+        post: operations["start_campaign_api_robots__robot_id__sim2real_post"];
+        /**
+         * Cancel Campaign
+         * @description Cancel the running campaign: its run in progress is stopped (estop), no other starts.
+         */
+        delete: operations["cancel_campaign_api_robots__robot_id__sim2real_delete"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Runs
+         * @description Runs matching every filter given, the newest last.
+         */
+        get: operations["list_runs_api_runs_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Get Run */
+        get: operations["get_run_api_runs__run_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
@@ -606,6 +866,66 @@ export interface components {
             add?: string[];
             /** Remove */
             remove?: string[];
+        };
+        /** CampaignCreate */
+        CampaignCreate: {
+            /**
+             * Runs Per Start
+             * @default 3
+             */
+            runs_per_start?: number;
+            /**
+             * Random Runs
+             * @default 75
+             */
+            random_runs?: number;
+            /**
+             * Max Seconds
+             * @default 60
+             */
+            max_seconds?: number;
+            /** Seed */
+            seed?: number | null;
+            /**
+             * Frame Hz
+             * @default 0
+             */
+            frame_hz?: number;
+        };
+        /** CampaignPublic */
+        CampaignPublic: {
+            /** Id */
+            id: number;
+            /** Robot Id */
+            robot_id: number;
+            /** Policy Id */
+            policy_id: number;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "running" | "finished" | "cancelled" | "failed";
+            /** Error */
+            error: string;
+            /** Seed */
+            seed: number;
+            /** Runs Total */
+            runs_total: number;
+            /** Runs Done */
+            runs_done: number;
+            /** Current Run Id */
+            current_run_id: number | null;
+            /** Run Ids */
+            run_ids: number[];
+            /** Starts */
+            starts: string[];
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Finished At */
+            finished_at: string | null;
         };
         /**
          * DatasetChange
@@ -980,6 +1300,58 @@ export interface components {
             /** Operator */
             operator?: string | null;
         };
+        /** DeployRequest */
+        DeployRequest: {
+            /** Policy Id */
+            policy_id: number;
+        };
+        /** EStopRequest */
+        EStopRequest: {
+            /**
+             * Reason
+             * @default
+             */
+            reason?: string;
+        };
+        /** EStopResult */
+        EStopResult: {
+            /** Robot Id */
+            robot_id: number;
+            /** Sent */
+            sent: boolean;
+            /** Run Id */
+            run_id: number | null;
+        };
+        /** ErrorCell */
+        ErrorCell: {
+            /** Error */
+            error: number | null;
+            /** Relative Pct */
+            relative_pct: number | null;
+        };
+        /** ErrorRow */
+        ErrorRow: {
+            /** Start */
+            start: string;
+            /** Position */
+            position: string;
+            /** Runs */
+            runs: number;
+            real: components["schemas"]["ErrorCell"];
+            sim: components["schemas"]["ErrorCell"];
+        };
+        /**
+         * ErrorTable
+         * @description Tables III (area), IV (x) and V (y).
+         */
+        ErrorTable: {
+            /** Metric */
+            metric: string;
+            /** Target */
+            target: number;
+            /** Rows */
+            rows: components["schemas"]["ErrorRow"][];
+        };
         /**
          * ExportFormat
          * @enum {string}
@@ -1104,6 +1476,15 @@ export interface components {
             /** Message */
             message: string;
         };
+        /** MetricComparison */
+        MetricComparison: {
+            /** Sim */
+            sim: number | null;
+            /** Real */
+            real: number | null;
+            /** Srcc */
+            srcc: number | null;
+        };
         /** MetricPoint */
         MetricPoint: {
             /** Timesteps */
@@ -1155,6 +1536,77 @@ export interface components {
              */
             created_at: string;
         };
+        /**
+         * RobotBackend
+         * @enum {string}
+         */
+        RobotBackend: "twin" | "ros2";
+        /** RobotCreate */
+        RobotCreate: {
+            /** Name */
+            name: string;
+            backend: components["schemas"]["RobotBackend"];
+        };
+        /**
+         * RobotCreated
+         * @description A robot and its token: the only time the token is shown (store it on the robot).
+         */
+        RobotCreated: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            /** Backend */
+            backend: string;
+            /** Token */
+            token: string;
+        };
+        /** RobotList */
+        RobotList: {
+            /** Items */
+            items: components["schemas"]["RobotPublic"][];
+            /** Total */
+            total: number;
+        };
+        /** RobotPublic */
+        RobotPublic: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            /** Backend */
+            backend: string;
+            /** Online */
+            online: boolean;
+            /** Capabilities */
+            capabilities: {
+                [key: string]: unknown;
+            };
+            /** Deployed Policy Id */
+            deployed_policy_id: number | null;
+            /** Deploy Status */
+            deploy_status: string;
+            /** Deploy Reason */
+            deploy_reason: string;
+            /** Last Heartbeat At */
+            last_heartbeat_at: string | null;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /**
+             * Token Created At
+             * Format: date-time
+             */
+            token_created_at: string;
+            /** Token Revoked */
+            token_revoked: boolean;
+            /** Run Id */
+            run_id: number | null;
+            /** Campaign Running */
+            campaign_running: boolean;
+        };
         /** RolloutRequest */
         RolloutRequest: {
             /** Policy Id */
@@ -1172,6 +1624,142 @@ export interface components {
             episode_return: number;
             /** Length */
             length: number;
+        };
+        /** RunCreate */
+        RunCreate: {
+            /**
+             * Start
+             * @default P3
+             */
+            start?: string;
+            /** Seed */
+            seed?: number | null;
+            /**
+             * Max Seconds
+             * @default 60
+             */
+            max_seconds?: number;
+            /**
+             * Realtime
+             * @default true
+             */
+            realtime?: boolean;
+            /**
+             * Frame Hz
+             * @default 10
+             */
+            frame_hz?: number;
+        };
+        /** RunList */
+        RunList: {
+            /** Items */
+            items: components["schemas"]["RunPublic"][];
+            /** Total */
+            total: number;
+        };
+        /** RunPublic */
+        RunPublic: {
+            /** Id */
+            id: number;
+            /** Robot Id */
+            robot_id: number;
+            /** Policy Id */
+            policy_id: number;
+            /** Start */
+            start: string;
+            /** Seed */
+            seed: number | null;
+            /** Status */
+            status: string;
+            /** Outcome */
+            outcome: string | null;
+            /** Reason */
+            reason: string;
+            /** Steps */
+            steps: number;
+            /** Total Reward */
+            total_reward: number | null;
+            /** Sim Total Reward */
+            sim_total_reward: number | null;
+            /** Safety Events */
+            safety_events: {
+                [key: string]: unknown;
+            }[];
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Started At */
+            started_at: string | null;
+            /** Finished At */
+            finished_at: string | null;
+            /** Campaign Id */
+            campaign_id: number | null;
+            series: components["schemas"]["RunSeriesPublic"] | null;
+        };
+        /** RunSeriesPublic */
+        RunSeriesPublic: {
+            /** Real */
+            real: {
+                [key: string]: unknown[];
+            };
+            /** Sim */
+            sim: {
+                [key: string]: unknown[];
+            };
+            /** Sim Outcome */
+            sim_outcome: string | null;
+        };
+        /** Sim2RealReport */
+        Sim2RealReport: {
+            /** Policy Id */
+            policy_id: number;
+            /** Robot Id */
+            robot_id: number | null;
+            /** Campaign Id */
+            campaign_id: number | null;
+            /** Runs */
+            runs: number;
+            /** Starts */
+            starts: components["schemas"]["StartRow"][];
+            /** Errors */
+            errors: components["schemas"]["ErrorTable"][];
+            random: components["schemas"]["SuccessRate"];
+        };
+        /** SimReal */
+        SimReal: {
+            /** Sim */
+            sim: number | null;
+            /** Real */
+            real: number | null;
+        };
+        /**
+         * StartRow
+         * @description Table II's row for one canonical start.
+         */
+        StartRow: {
+            /** Start */
+            start: string;
+            /** Position */
+            position: string;
+            /** Runs */
+            runs: number;
+            /** Successes */
+            successes: number;
+            reward: components["schemas"]["SimReal"];
+            area: components["schemas"]["MetricComparison"];
+            x: components["schemas"]["MetricComparison"];
+            y: components["schemas"]["MetricComparison"];
+        };
+        /** SuccessRate */
+        SuccessRate: {
+            /** Runs */
+            runs: number;
+            /** Successes */
+            successes: number;
+            /** Rate */
+            rate: number | null;
         };
         /**
          * TagMode
@@ -2244,6 +2832,43 @@ export interface operations {
             };
         };
     };
+    get_sim2real_api_policies__policy_id__sim2real_get: {
+        parameters: {
+            query?: {
+                format?: "json" | "markdown";
+                robot_id?: number | null;
+                campaign_id?: number | null;
+            };
+            header?: never;
+            path: {
+                /** @description a policy's id */
+                policy_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Sim2RealReport"];
+                    "text/markdown": string;
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
     viewer_info_api_viewer_get: {
         parameters: {
             query?: never;
@@ -2317,6 +2942,530 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["ViewerRollouts"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    list_robots_api_robots_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RobotList"];
+                };
+            };
+        };
+    };
+    create_robot_api_robots_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["RobotCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RobotCreated"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_robot_api_robots__robot_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RobotPublic"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    delete_robot_api_robots__robot_id__delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    rotate_token_api_robots__robot_id__token_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RobotCreated"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    revoke_token_api_robots__robot_id__token_delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RobotPublic"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_deployed_onnx_api_robots__robot_id__policy_onnx_get: {
+        parameters: {
+            query?: never;
+            header?: {
+                /** @description Bearer <the robot's token> */
+                authorization?: string | null;
+            };
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_deployed_contract_api_robots__robot_id__policy_contract_get: {
+        parameters: {
+            query?: never;
+            header?: {
+                /** @description Bearer <the robot's token> */
+                authorization?: string | null;
+            };
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    deploy_api_robots__robot_id__deploy_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["DeployRequest"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            202: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RobotPublic"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    start_run_api_robots__robot_id__run_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["RunCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunPublic"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    estop_api_robots__robot_id__estop_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: {
+            content: {
+                "application/json": components["schemas"]["EStopRequest"] | null;
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            202: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["EStopResult"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_campaign_api_robots__robot_id__sim2real_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignPublic"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    start_campaign_api_robots__robot_id__sim2real_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: {
+            content: {
+                "application/json": components["schemas"]["CampaignCreate"] | null;
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            202: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignPublic"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    cancel_campaign_api_robots__robot_id__sim2real_delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a robot's id */
+                robot_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignPublic"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    list_runs_api_runs_get: {
+        parameters: {
+            query?: {
+                robot_id?: number | null;
+                policy_id?: number | null;
+                campaign_id?: number | null;
+                status?: string | null;
+                include_series?: boolean;
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunList"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_run_api_runs__run_id__get: {
+        parameters: {
+            query?: {
+                include_series?: boolean;
+            };
+            header?: never;
+            path: {
+                /** @description a run's id */
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunPublic"];
                 };
             };
             /** @description Validation Error */

@@ -1,0 +1,106 @@
+"""/api/runs: the runs of deployed policies on robots, with their real and sim series.
+
+A run is started with `POST /api/robots/{id}/run` (or by a campaign). Its series are
+the per-step real and sim values (`app.robots.runs` documents them); a run in
+progress answers what the hub holds, newer than its file.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from datetime import datetime
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Path, Query
+from pydantic import BaseModel
+
+from app.api.deps import HubDep
+from app.models import Run
+from app.robots.hub import RobotHub
+
+router = APIRouter(prefix="/runs", tags=["runs"])
+
+RunId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a run's id")]
+OptionalId = Annotated[int | None, Query(ge=1, le=2**31 - 1)]
+
+
+class RunSeriesPublic(BaseModel):
+    real: dict[str, list[Any]]
+    """t, x, y, area, visible, pose_x, pose_y, yaw, pan, tilt, reward, action, inference_ms, loop_ms."""
+    sim: dict[str, list[Any]]
+    """The sim twin's: the same but action, inference_ms and loop_ms (empty for a run from `here`)."""
+    sim_outcome: str | None
+
+
+class RunPublic(BaseModel):
+    id: int
+    robot_id: int
+    policy_id: int
+    start: str
+    seed: int | None
+    status: str
+    """queued, running, finished, stopped or failed."""
+    outcome: str | None
+    reason: str
+    steps: int
+    total_reward: float | None
+    sim_total_reward: float | None
+    safety_events: list[dict[str, Any]]
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    campaign_id: int | None
+    series: RunSeriesPublic | None
+    """Left out (null) when asked with include_series=false."""
+
+
+class RunList(BaseModel):
+    items: list[RunPublic]
+    total: int
+
+
+def public_run(run: Run, document: dict[str, Any] | None) -> RunPublic:
+    series = None
+    if document is not None:
+        series = RunSeriesPublic(
+            real=document.get("real", {}), sim=document.get("sim", {}), sim_outcome=document.get("sim_outcome")
+        )
+    fields = run.model_dump()
+    if run.status in ("queued", "running") and series is not None:
+        fields["steps"] = len(series.real.get("t", []))  # the row's count is written at the end
+    return RunPublic.model_validate({**fields, "series": series})
+
+
+async def _series(hub: RobotHub, runs: list[Run]) -> list[dict[str, Any] | None]:
+    """Each run's series: from the hub for a run in progress (read on the event loop,
+    where the hub changes them), from its file otherwise (read in a worker thread)."""
+    ids = [run.id for run in runs if run.id is not None]
+    documents = {run_id: hub.series_of(run_id) for run_id in ids}
+    unread = [run_id for run_id, document in documents.items() if document is None]
+    documents.update(await asyncio.to_thread(lambda: {run_id: hub.runs.read_series(run_id) for run_id in unread}))
+    return [documents.get(run.id) if run.id is not None else None for run in runs]
+
+
+@router.get("", response_model=RunList)
+async def list_runs(
+    hub: HubDep,
+    robot_id: OptionalId = None,
+    policy_id: OptionalId = None,
+    campaign_id: OptionalId = None,
+    status_filter: Annotated[
+        str | None, Query(alias="status", pattern="^(queued|running|finished|stopped|failed)$")
+    ] = None,
+    include_series: bool = True,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> RunList:
+    """Runs matching every filter given, the newest last."""
+    runs, total = await asyncio.to_thread(hub.runs.page, robot_id, policy_id, campaign_id, status_filter, limit, offset)
+    documents = await _series(hub, runs) if include_series else [None] * len(runs)
+    return RunList(items=[public_run(r, d) for r, d in zip(runs, documents, strict=True)], total=total)
+
+
+@router.get("/{run_id}", response_model=RunPublic)
+async def get_run(hub: HubDep, run_id: RunId, include_series: bool = True) -> RunPublic:
+    run = await asyncio.to_thread(hub.runs.get, run_id)
+    return public_run(run, (await _series(hub, [run]))[0] if include_series else None)

@@ -1,0 +1,86 @@
+"""The sim-to-real tables: SRCC, final framing errors, success rate, and their Markdown."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.sim2real import RunRecord, final_framing, make_report, pearson, srcc, to_markdown
+
+
+def series(area: list[float], x: list[float] | None = None, y: list[float] | None = None, visible=None) -> dict:
+    n = len(area)
+    return {
+        "area": area,
+        "x": x if x is not None else [60.0] * n,
+        "y": y if y is not None else [40.0] * n,
+        "visible": visible if visible is not None else [True] * n,
+    }
+
+
+def record(start: str, real: dict, sim: dict, outcome: str = "success", reward=(-10.0, -12.0)) -> RunRecord:
+    return RunRecord(
+        start=start, outcome=outcome, total_reward=reward[0], sim_total_reward=reward[1], real=real, sim=sim
+    )
+
+
+def test_srcc_is_one_for_identical_series_minus_one_for_a_negated_one_and_none_for_a_constant_one():
+    rising = [1.0, 2.0, 4.0, 7.0, 11.0]
+    assert pearson(rising, rising) == pytest.approx(1.0)
+    assert pearson(rising, [-v for v in rising]) == pytest.approx(-1.0)
+    assert pearson(rising, [3.0] * 5) is None
+    assert pearson([0.1] * 7, [0.1] * 7) is None  # constant, whatever floating point makes of its mean
+    assert pearson([1.0], [1.0]) is None
+
+
+def test_srcc_compares_the_common_prefix_of_the_sim_and_real_series():
+    real = series([1.0, 2.0, 3.0, 4.0, 0.0, 0.0])  # the real run went on after the sim episode ended
+    sim = series([2.0, 4.0, 6.0, 8.0])
+    assert srcc(record("P3", real, sim), "area") == pytest.approx(1.0)
+    assert srcc(record("P3", real, sim), "x") is None  # constant x: undefined, not zero
+
+
+def test_the_final_framing_is_the_last_one_in_which_the_subject_was_seen():
+    assert final_framing(series([5.0, 9.0, 0.0], x=[50, 58, 0], visible=[True, True, False])) == {
+        "area": 9.0,
+        "x": 58.0,
+        "y": 40.0,
+    }
+    assert final_framing(series([0.0, 0.0], visible=[False, False])) is None
+
+
+def test_the_tables_average_over_the_runs_of_each_start_and_give_errors_against_the_targets():
+    runs = [
+        record("P1", series([8.0, 10.2], x=[55, 59.6], y=[35, 37.2]), series([8.0, 10.4], x=[55, 59.8], y=[35, 38.8])),
+        record("left", series([8.0, 10.2], x=[55, 59.6], y=[35, 37.2]), series([9.0, 10.0], x=[55, 59.8], y=[35, 39])),
+        record("P3", series([7.0, 9.0]), series([7.0, 9.0]), reward=(-5.0, -4.0)),
+        record("random", series([1.0]), series([1.0]), outcome="success"),
+        record("random", series([1.0]), series([1.0]), outcome="subject_lost"),
+    ]
+    report = make_report(runs, policy_id=3)
+    left, centre, right = report.starts
+    assert (left.start, left.position, left.runs, centre.runs, right.runs) == ("left", "P1", 2, 1, 0)
+    assert left.area.real == pytest.approx(10.2) and left.area.sim == pytest.approx(10.2)
+    assert left.x.real == pytest.approx(59.6) and left.y.sim == pytest.approx(38.9)
+    assert left.area.srcc == pytest.approx(1.0)  # both runs: two points each, rising together
+    assert centre.reward.real == -5.0 and centre.reward.sim == -4.0
+    assert right.area.real is None and right.reward.real is None
+
+    area, x, y = report.errors
+    assert (area.target, x.target, y.target) == (10.0, 60.0, 40.0)
+    assert area.rows[0].real.error == pytest.approx(0.2)
+    assert area.rows[0].real.relative_pct == pytest.approx(2.0)
+    assert y.rows[0].real.error == pytest.approx(2.8) and y.rows[0].real.relative_pct == pytest.approx(7.0)
+    assert x.rows[1].real.error == pytest.approx(0.0)  # centre: x held at the target
+    assert area.rows[2].real.error is None  # no run from the right
+    assert (report.random.runs, report.random.successes, report.random.rate) == (2, 1, 0.5)
+
+
+def test_the_markdown_holds_the_papers_tables():
+    runs = [record(start, series([8.0, 10.0]), series([8.0, 10.5])) for start in ("P1", "P3", "P5")]
+    text = to_markdown(make_report(runs, policy_id=7, robot_id=2))
+    for heading in ("Table II", "Table III", "Table IV", "Table V", "Random starts"):
+        assert heading in text
+    assert "| Start | Runs | Reward sim | Reward real | Area sim | Area real | Area SRCC |" in text
+    assert "| Left (P1) | 1 | -12.00 | -10.00 | 10.50 | 10.00 | 1.00 |" in text
+    assert "| Centre (P3) | 1 | 0.00 (0.0%) | 0.50 (5.0%) |" in text  # the area errors, real then sim
+    assert "0 of 0 runs completed the shot (n/a)" in text
