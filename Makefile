@@ -66,6 +66,7 @@ bench: $(STAMP) $(UI)
 	$(BIN)/dolly bench library --table
 	$(BIN)/dolly bench teleop --table
 	$(BIN)/dolly bench train --table
+	$(BIN)/dolly bench agent --table
 
 clean-venv:
 	rm -rf $(VENV) frontend/node_modules

@@ -358,6 +358,16 @@ def _add_training(commands: argparse._SubParsersAction) -> None:
     )
     paper.add_argument("--out", required=True, help="folder for the library, the table and the figures")
     paper.set_defaults(handler=_run_experiment_paper)
+    sim2real = kinds.add_parser(
+        "sim2real", help="Tables II to V: policies side by side on the twin (deploy, campaign, report)"
+    )
+    sim2real.add_argument("--data", type=Path, required=True, help="the data folder whose registry holds the policies")
+    sim2real.add_argument("--policies", required=True, help="policy ids, comma-separated (e.g. GAIL's and TD3's)")
+    sim2real.add_argument("--runs-per-start", type=_positive_int, default=3)
+    sim2real.add_argument("--random-runs", type=int, default=75)
+    sim2real.add_argument("--seed", type=int, default=0)
+    sim2real.add_argument("--out", type=Path, required=True)
+    sim2real.set_defaults(handler=_run_experiment_sim2real)
 
 
 def _config_overrides(pairs: list[str]) -> dict[str, Any]:
@@ -449,6 +459,20 @@ def _run_experiment_paper(args: argparse.Namespace) -> int:
     command = "dolly " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     report = run_paper_experiment(config, Path(args.out), workers=args.workers, command=command)
     print(f"wrote {report}")
+    return 0
+
+
+def _run_experiment_sim2real(args: argparse.Namespace) -> int:
+    import shlex
+    import time
+
+    from app.sim2real_experiment import run_campaigns, write_sim2real_report
+
+    policy_ids = [int(p) for p in args.policies.split(",") if p.strip()]
+    started = time.monotonic()
+    reports = run_campaigns(args.data, policy_ids, args.runs_per_start, args.random_runs, args.seed)
+    command = "dolly " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    print(f"wrote {write_sim2real_report(reports, args.out, command, time.monotonic() - started)}")
     return 0
 
 

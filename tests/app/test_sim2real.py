@@ -84,3 +84,21 @@ def test_the_markdown_holds_the_papers_tables():
     assert "| Left (P1) | 1 | -12.00 | -10.00 | 10.50 | 10.00 | 1.00 |" in text
     assert "| Centre (P3) | 1 | 0.00 (0.0%) | 0.50 (5.0%) |" in text  # the area errors, real then sim
     assert "0 of 0 runs completed the shot (n/a)" in text
+
+
+def test_the_experiment_puts_the_methods_side_by_side():
+    from app.sim2real_experiment import side_by_side
+
+    def entry(policy_id: int, algo: str, final_area: float) -> dict:
+        records = [
+            record(start, series([2.0, 6.0, final_area]), series([2.0, 5.0, 10.0]))
+            for start in ("P1", "P3", "P5", "random", "random")
+        ]
+        report = make_report(records, policy_id).model_dump()
+        return {"policy": {"id": policy_id, "algo": algo}, "report": report}
+
+    table = side_by_side([entry(4, "gail", 10.2), entry(11, "td3", 11.0)])
+    lines = table.splitlines()
+    assert lines[2].startswith("| GAIL (policy 4) | left (P1, 1 runs) | -12.00 | -10.00 | 10.00 | 10.20 |")
+    assert any(line.startswith("| TD3 (policy 11) | left | 1.00 (10.0%)") for line in lines)
+    assert "| GAIL (policy 4) | 2 | 2 | 100% |" in lines
