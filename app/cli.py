@@ -287,7 +287,7 @@ def _run_serve(args: argparse.Namespace) -> int:
 def _add_up(commands: argparse._SubParsersAction) -> None:
     up = commands.add_parser(
         "up",
-        help="start the studio: API and browser UI, 3D viewer, sample demos on first start",
+        help="start the studio: API and browser UI, worker, twin robot, 3D viewer, sample demos on first start",
         description="Start the whole studio on DOLLY_HOST (127.0.0.1): the API server serving the UI, "
         "and the 3D viewer. An empty library gets sample demos. Ctrl-C stops everything.",
     )
@@ -296,6 +296,7 @@ def _add_up(commands: argparse._SubParsersAction) -> None:
     up.add_argument("--no-viewer", action="store_true", help="run without the 3D viewer")
     up.add_argument("--no-samples", action="store_true", help="do not seed sample demos into an empty library")
     up.add_argument("--no-worker", action="store_true", help="run without a training worker")
+    up.add_argument("--no-twin", action="store_true", help="run without the twin robot's agent")
     up.set_defaults(handler=_run_up)
 
 
@@ -305,7 +306,11 @@ def _run_up(args: argparse.Namespace) -> int:
 
     overrides = {k: v for k, v in (("port", args.port), ("viewer_port", args.viewer_port)) if v is not None}
     run_studio(
-        Settings(**overrides), with_viewer=not args.no_viewer, seed=not args.no_samples, with_worker=not args.no_worker
+        Settings(**overrides),
+        with_viewer=not args.no_viewer,
+        seed=not args.no_samples,
+        with_worker=not args.no_worker,
+        with_twin=not args.no_twin,
     )
     return 0
 

@@ -1,8 +1,9 @@
 """`dolly up`: the whole studio on one machine.
 
 The API server (serving the built browser UI at `/`), a training worker (its own
-process), the 3D viewer (viser) and, on first start with an empty library, a set of
-sample demos. Everything binds to
+process), a robot agent with the `twin` backend (its own process, registered as robot
+`twin`: the Robot page has a robot to deploy to out of the box), the 3D viewer (viser)
+and, on first start with an empty library, a set of sample demos. Everything binds to
 127.0.0.1 by default; Ctrl-C stops it all (uvicorn's shutdown closes the viewer and
 the database, and a take in progress is kept as an incomplete demo).
 """
@@ -48,7 +49,42 @@ def start_worker(settings: Settings) -> subprocess.Popen[bytes]:
     return subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--name", "studio-worker"], env=env)
 
 
-def run_studio(settings: Settings, with_viewer: bool = True, seed: bool = True, with_worker: bool = True) -> None:
+TWIN_ROBOT_NAME = "twin"
+
+
+def start_twin_agent(studio: object, settings: Settings) -> subprocess.Popen[bytes]:
+    """Register (or re-key) the robot `twin` and start its agent: the token is new every
+    start, handed to the agent in its environment, and never written down."""
+    from app.robots.registry import RobotRegistry
+    from app.studio import Studio
+
+    assert isinstance(studio, Studio)
+    registry = RobotRegistry(studio.db)
+    existing = [robot for robot in registry.all() if robot.name == TWIN_ROBOT_NAME]
+    if existing and existing[0].id is not None:
+        _, token = registry.rotate(existing[0].id)
+    else:
+        _, token = registry.create(TWIN_ROBOT_NAME, "twin")
+    env = {**os.environ, "DOLLY_AGENT_TOKEN": token}
+    url = f"http://{settings.host}:{settings.port}"
+    state_dir = settings.data_dir / "agent" / TWIN_ROBOT_NAME
+    command = [sys.executable, "-m", "app.cli", "agent", "--studio", url, "--name", TWIN_ROBOT_NAME]
+    return subprocess.Popen([*command, "--backend", "twin", "--state-dir", str(state_dir)], env=env)
+
+
+def _stop(process: subprocess.Popen[bytes] | None) -> None:
+    if process is None:
+        return
+    process.terminate()
+    try:
+        process.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        process.kill()
+
+
+def run_studio(
+    settings: Settings, with_viewer: bool = True, seed: bool = True, with_worker: bool = True, with_twin: bool = True
+) -> None:
     import uvicorn
 
     from app.api.main import create_app
@@ -66,6 +102,7 @@ def run_studio(settings: Settings, with_viewer: bool = True, seed: bool = True, 
         studio.viewer = StudioViewer(host=settings.host, port=settings.viewer_port)
         app.state.teleop.on_tick = studio.viewer.follow
     worker = start_worker(settings) if with_worker else None
+    twin = start_twin_agent(studio, settings) if with_twin else None
     frontend = "" if (settings.frontend_dir / "index.html").is_file() else " (UI not built: run make run)"
     print(f"\nDolly Studio is running: http://{settings.host}:{settings.port}/{frontend}", flush=True)
     if studio.viewer is not None:
@@ -85,10 +122,6 @@ def run_studio(settings: Settings, with_viewer: bool = True, seed: bool = True, 
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        if worker is not None:
-            worker.terminate()  # a job in progress goes back to the queue, checkpointed
-            try:
-                worker.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                worker.kill()
+        _stop(twin)  # the twin stops its robot first: a run in progress ends stopped
+        _stop(worker)  # a job in progress goes back to the queue, checkpointed
     print("Dolly Studio stopped.", flush=True)

@@ -107,3 +107,33 @@ def test_an_empty_library_gets_sample_demos_once(studio):
     assert total == 10 and {d.task for d in demos} == {"base", "full"}
     assert {d.start for d in demos} == {"P1", "P2", "P3", "P4", "P5"}
     assert seed_samples(studio) == 0  # not again once the library has demos
+
+
+def test_dolly_up_brings_a_twin_robot_online_and_takes_it_down_on_ctrl_c(tmp_path):
+    import signal
+
+    port = free_port()
+    env = {**os.environ, "DOLLY_DATA_DIR": str(tmp_path / "data")}
+    command = [DOLLY, "up", "--port", str(port), "--no-viewer", "--no-worker", "--no-samples"]
+    base = f"http://127.0.0.1:{port}"
+
+    def twin_robots() -> list[dict]:
+        try:
+            return [r for r in http("GET", f"{base}/api/robots")[1]["items"] if r["name"] == "twin"]
+        except OSError:
+            return []
+
+    for _ in range(2):  # the second start re-keys the same robot
+        process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            deadline = time.monotonic() + 90
+            while not (robots := twin_robots()) or not robots[0]["online"]:
+                assert process.poll() is None and time.monotonic() < deadline, "the twin never came online"
+                time.sleep(0.5)
+            assert len(robots) == 1 and robots[0]["backend"] == "twin"
+            assert "P3" in robots[0]["capabilities"]["starts"]
+        finally:
+            process.send_signal(signal.SIGINT)
+            assert process.wait(timeout=60) == 0
+    agents = subprocess.run(["pgrep", "-f", f"agent --studio {base}"], capture_output=True, text=True)
+    assert agents.stdout.strip() == ""  # the agent went down with the studio
