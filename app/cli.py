@@ -655,6 +655,12 @@ def _add_agent(commands: argparse._SubParsersAction) -> None:
     agent.add_argument("--state-dir", type=Path, default=None, help="where the deployed policy is kept")
     agent.add_argument("--seed", type=int, default=0, help="the twin's draws of friction, mass, lag, latency")
     agent.add_argument(
+        "--deadline-ms",
+        type=float,
+        default=100.0,
+        help="the watchdog stops the robot when a control period overruns this (default 100 ms)",
+    )
+    agent.add_argument(
         "--keep-running-without-studio",
         action="store_true",
         help="finish a run when the studio goes away (default: stop the robot)",
@@ -689,7 +695,11 @@ def _run_agent(args: argparse.Namespace) -> int:
         backend = Ros2Robot(RclpyTransport())
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     state_dir = args.state_dir or Path("data") / "agent" / args.name
-    limits = SafetyLimits.for_robot(stop_on_studio_lost=not args.keep_running_without_studio)
+    if not 10 <= args.deadline_ms <= 5000:
+        raise ValueError(f"--deadline-ms must be between 10 and 5000, got {args.deadline_ms}")
+    limits = SafetyLimits.for_robot(
+        stop_on_studio_lost=not args.keep_running_without_studio, deadline_s=args.deadline_ms / 1000
+    )
     agent = Agent(backend, AgentOptions(args.studio, token, args.name, state_dir, limits=limits))
     signal.signal(signal.SIGTERM, lambda *_: agent.shutdown())
     print(f"dolly agent {args.name} ({args.backend}) connecting to {args.studio}", flush=True)

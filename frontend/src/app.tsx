@@ -3,6 +3,7 @@ import { Nav } from "./components/Nav";
 import { CapturePage } from "./pages/CapturePage";
 import { LibraryPage } from "./pages/LibraryPage";
 import { PoliciesPage } from "./pages/PoliciesPage";
+import { RobotPage } from "./pages/RobotPage";
 import { TrainPage } from "./pages/TrainPage";
 import { ViewerPage } from "./pages/ViewerPage";
 import { type Route, parseRoute } from "./router";
@@ -22,6 +23,7 @@ export function App() {
         {route === "library" && <LibraryPage />}
         {route === "train" && <TrainPage />}
         {route === "policies" && <PoliciesPage />}
+        {route === "robot" && <RobotPage />}
         {route === "3d" && <ViewerPage />}
       </main>
     </div>

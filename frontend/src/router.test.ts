@@ -13,8 +13,9 @@ describe("parseRoute", () => {
     expect(routeHref("3d")).toBe("#/3d");
   });
 
-  it("knows Train and Policies, in the nav's order", () => {
-    expect(ROUTES).toEqual(["capture", "library", "train", "policies", "3d"]);
+  it("knows Train, Policies and Robot, in the nav's order", () => {
+    expect(ROUTES).toEqual(["capture", "library", "train", "policies", "robot", "3d"]);
+    expect(parseRoute("#/robot")).toBe("robot");
     expect(parseRoute("#/train")).toBe("train");
     expect(parseRoute("#/policies?policy=4")).toBe("policies");
   });

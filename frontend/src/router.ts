@@ -1,6 +1,6 @@
 // A hash router: the server serves one index.html at `/`, so `#/library` needs no
 // server-side routes.
-export const ROUTES = ["capture", "library", "train", "policies", "3d"] as const;
+export const ROUTES = ["capture", "library", "train", "policies", "robot", "3d"] as const;
 export type Route = (typeof ROUTES)[number];
 
 export const ROUTE_LABELS: Record<Route, string> = {
@@ -8,6 +8,7 @@ export const ROUTE_LABELS: Record<Route, string> = {
   library: "Library",
   train: "Train",
   policies: "Policies",
+  robot: "Robot",
   "3d": "3D",
 };
 

@@ -32,6 +32,8 @@ from robot.agent.protocol import (
 from robot.agent.safety import SafetyEventRecord, SafetyLayer, SafetyLimits, Watchdog
 from robot.config import RewardCoefficients, TaskConfig
 from robot.dynamics import DriveCommand
+from robot.framing import Framing
+from robot.overlay import draw_framing_overlay
 from robot.shot import ShotTracker
 
 Emit = Callable[[Any], None]
@@ -98,10 +100,13 @@ class ControlLoop:
         size = len(self.policy.contract["action"]["fields"])
         return [value / scale for value, scale in zip(command[:size], self._scale[:size], strict=True)]
 
-    def _frame(self, run_id: int, step: int, image: np.ndarray | None) -> None:
+    def _frame(self, run_id: int, step: int, image: np.ndarray | None, framing: Framing) -> None:
+        """The camera's JPEG with the framing overlay the robot measured (the studio shows
+        it beside the sim's, drawn the same way)."""
         if image is None:
             return
-        ok, jpeg = cv2.imencode(".jpg", image[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        view = draw_framing_overlay(image, framing, self.config.targets)
+        ok, jpeg = cv2.imencode(".jpg", view[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         if ok:
             self.emit(Frame(run_id=run_id, step=step, jpeg_b64=base64.b64encode(jpeg.tobytes()).decode()))
 
@@ -120,7 +125,7 @@ class ControlLoop:
         self.emit(RunStarted(run_id=order.run_id, start=order.start, seed=order.seed))
         frame_every = max(1, round(self.hz / order.frame_hz)) if order.frame_hz > 0 else 0
         if frame_every:
-            self._frame(order.run_id, 0, observation.image)
+            self._frame(order.run_id, 0, observation.image, observation.framing)
         total, clamped, outcome, reason = 0.0, 0, "timeout", ""
         started = last = time.monotonic()
         next_tick = started + self.dt_s
@@ -168,7 +173,7 @@ class ControlLoop:
                 )
                 last = sent_at
                 if frame_every and tracker.steps % frame_every == 0:
-                    self._frame(order.run_id, tracker.steps, observation.image)
+                    self._frame(order.run_id, tracker.steps, observation.image, observation.framing)
                 if score.outcome is not None:
                     outcome = score.outcome
                     break

@@ -48,6 +48,11 @@ export function describeError(body: unknown, status: number): string {
   return `HTTP ${status}`;
 }
 
+/** The text to show for a failed call: the server's `detail`, or why there was no answer. */
+export function errorMessage(error: unknown): string {
+  return error instanceof Error ? error.message : String(error);
+}
+
 interface FetchResult<T> {
   data?: T;
   error?: unknown;

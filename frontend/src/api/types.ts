@@ -37,3 +37,19 @@ export type JobStatus = "queued" | "running" | "succeeded" | "failed" | "cancell
 
 /** The query parameters of GET /api/policies. */
 export type PolicyListQuery = NonNullable<paths["/api/policies"]["get"]["parameters"]["query"]>;
+
+// -- robots (the Robot page) --------------------------------------------------------
+export type Robot = Schemas["RobotPublic"];
+export type RobotList = Schemas["RobotList"];
+export type RobotCreated = Schemas["RobotCreated"];
+export type RobotBackend = Schemas["RobotBackend"];
+export type RunCreate = Schemas["RunCreate"];
+export type Run = Schemas["RunPublic"];
+export type EStopResult = Schemas["EStopResult"];
+export type CampaignCreate = Schemas["CampaignCreate"];
+export type Campaign = Schemas["CampaignPublic"];
+export type Sim2RealReport = Schemas["Sim2RealReport"];
+export type StartRow = Schemas["StartRow"];
+export type ErrorTable = Schemas["ErrorTable"];
+export type ErrorCell = Schemas["ErrorCell"];
+export type SuccessRate = Schemas["SuccessRate"];

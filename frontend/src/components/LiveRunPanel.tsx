@@ -1,0 +1,89 @@
+import type { LiveConnection } from "../robot/live";
+import type { LiveView } from "../robot/liveView";
+
+export function connectionText(connection: LiveConnection): string {
+  switch (connection.kind) {
+    case "connecting":
+      return connection.attempt === 0 ? "connecting to the live feed…" : `reconnecting (attempt ${connection.attempt + 1})…`;
+    case "connected":
+      return "live";
+    case "lost":
+      return `live feed lost (${connection.reason}): retrying in ${Math.ceil(connection.retryInMs / 1000)} s`;
+    case "not_found":
+      return `no live feed: ${connection.reason}`;
+  }
+}
+
+const clock = (at: number) => new Date(at).toLocaleTimeString();
+
+/** The twin's episode: its outcome once it ended, else it runs as long as the robot's run. */
+function simText(view: LiveView): string {
+  if (view.simOutcome !== null) return view.simOutcome;
+  if (view.runId === null) return "—";
+  return view.runStatus === "running" || view.runStatus === "queued" ? "running" : "stopped with the run";
+}
+
+/** The run shown (status, step, outcome and reason) and the feed's events, newest first. */
+export function LiveRunPanel({ connection, view }: { connection: LiveConnection; view: LiveView }) {
+  const reward = (value: number | null) => (value === null ? "—" : value.toFixed(2));
+  return (
+    <section class="panel live-run">
+      <h3>Run</h3>
+      <p class={`live-connection ${connection.kind}`} data-testid="live-connection" data-state={connection.kind}>
+        {connectionText(connection)}
+      </p>
+      <dl class="readout single">
+        <div>
+          <dt>run</dt>
+          <dd data-testid="run-id">{view.runId ?? "—"}</dd>
+        </div>
+        <div>
+          <dt>start</dt>
+          <dd>{view.start ?? "—"}</dd>
+        </div>
+        <div>
+          <dt>status</dt>
+          <dd data-testid="run-status" class={`run-${view.runStatus ?? "none"}`}>
+            {view.runStatus ?? "no run yet"}
+          </dd>
+        </div>
+        <div>
+          <dt>step</dt>
+          <dd data-testid="live-step">{view.step ?? "—"}</dd>
+        </div>
+        <div>
+          <dt>outcome</dt>
+          <dd data-testid="run-outcome" class={view.outcome ? `outcome-${view.outcome}` : ""}>
+            {view.outcome ?? "—"}
+          </dd>
+        </div>
+        <div>
+          <dt>reason</dt>
+          <dd data-testid="run-reason">{view.reason || "—"}</dd>
+        </div>
+        <div>
+          <dt>sim twin</dt>
+          <dd data-testid="sim-outcome">{simText(view)}</dd>
+        </div>
+        <div>
+          <dt>reward real / sim</dt>
+          <dd>
+            {reward(view.totalReward)} / {reward(view.simTotalReward)}
+          </dd>
+        </div>
+      </dl>
+      <h3>Events</h3>
+      {view.events.length === 0 ? (
+        <p class="muted small-text">None yet: runs, deploys and safety events show here.</p>
+      ) : (
+        <ol class="live-events" data-testid="live-events" reversed>
+          {[...view.events].reverse().map((event) => (
+            <li key={event.id} class={`event-${event.kind}`} data-kind={event.kind}>
+              <span class="muted">{clock(event.at)}</span> {event.text}
+            </li>
+          ))}
+        </ol>
+      )}
+    </section>
+  );
+}

@@ -1,0 +1,96 @@
+// The sim-to-real report (GET /api/policies/{id}/sim2real, app/sim2real.py) as the paper's
+// Tables II-V, cell by cell. The text is the server's Markdown's (`to_markdown`), so the
+// page and the downloaded tables read the same.
+import type { ErrorCell, Sim2RealReport, SuccessRate } from "../api/types";
+
+/** A cell without a value: no run from that start, or an undefined SRCC. */
+export const MISSING = "n/a";
+
+const METRICS = ["area", "x", "y"] as const;
+const METRIC_TITLES: Record<string, string> = { area: "Object area", x: "X position", y: "Y position" };
+const TABLE_NUMBERS = ["III", "IV", "V"];
+
+export interface HeaderGroup {
+  label: string;
+  span: number;
+}
+
+export interface ReportTable {
+  /** For data-testid: "table-ii", "table-iii", … */
+  id: string;
+  title: string;
+  caption: string;
+  /** An optional upper header row grouping the columns (Table II: reward, area, x, y). */
+  groups?: HeaderGroup[];
+  header: string[];
+  rows: string[][];
+}
+
+export function cellNumber(value: number | null | undefined, digits = 2): string {
+  return value == null || !Number.isFinite(value) ? MISSING : value.toFixed(digits);
+}
+
+/** "0.52 (5.2%)": the mean error and the error relative to the target. */
+export function errorCell(cell: ErrorCell): string {
+  if (cell.error === null || cell.relative_pct === null) return MISSING;
+  return `${cell.error.toFixed(2)} (${cell.relative_pct.toFixed(1)}%)`;
+}
+
+/** "Left (P1)". */
+export function startLabel(start: string, position: string): string {
+  return `${start.charAt(0).toUpperCase()}${start.slice(1)} (${position})`;
+}
+
+/** Table II: per canonical start, sim vs real reward, final area, x and y, and each one's SRCC. */
+export function tableII(report: Sim2RealReport): ReportTable {
+  const header = ["Start", "Runs", "Successes", "sim", "real"];
+  for (let i = 0; i < METRICS.length; i++) header.push("sim", "real", "SRCC");
+  return {
+    id: "table-ii",
+    title: "Table II: sim vs real per start",
+    caption:
+      "Means over the runs of each start: cumulative reward, final object area (percent of the frame) and position " +
+      "(frame units, 120 x 80); SRCC is the Pearson correlation of the sim and real per-step series of the same run, " +
+      "averaged over the runs.",
+    groups: [
+      { label: "", span: 3 },
+      { label: "Reward", span: 2 },
+      ...METRICS.map((m) => ({ label: METRIC_TITLES[m] ?? m, span: 3 })),
+    ],
+    header,
+    rows: report.starts.map((row) => [
+      startLabel(row.start, row.position),
+      String(row.runs),
+      row.runs === 0 ? MISSING : `${row.successes} / ${row.runs}`,
+      cellNumber(row.reward.sim),
+      cellNumber(row.reward.real),
+      ...METRICS.flatMap((m) => [cellNumber(row[m].sim), cellNumber(row[m].real), cellNumber(row[m].srcc)]),
+    ]),
+  };
+}
+
+/** Tables III-V: the final framing error |final - target| of area, x and y, real and sim. */
+export function errorTables(report: Sim2RealReport): ReportTable[] {
+  return report.errors.map((table, i) => {
+    const number = TABLE_NUMBERS[i] ?? String(i + 3);
+    const title = (METRIC_TITLES[table.metric] ?? table.metric).toLowerCase();
+    return {
+      id: `table-${number.toLowerCase()}`,
+      title: `Table ${number}: ${title} error (target ${table.target})`,
+      caption: "Mean |final - target| over the runs, with the error relative to the target.",
+      header: ["Start", "Runs", "Real", "Sim"],
+      rows: table.rows.map((row) => [startLabel(row.start, row.position), String(row.runs), errorCell(row.real), errorCell(row.sim)]),
+    };
+  });
+}
+
+/** "52 of 75 runs completed the shot (69.3%)." */
+export function successText(random: SuccessRate): string {
+  const rate = random.rate === null ? MISSING : `${(100 * random.rate).toFixed(1)}%`;
+  return `${random.successes} of ${random.runs} runs completed the shot (${rate}).`;
+}
+
+/** Nothing to tabulate: the policy has no run that ran to an outcome. */
+export function reportIsEmpty(report: Sim2RealReport): boolean {
+  return report.runs === 0;
+}

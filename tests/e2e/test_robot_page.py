@@ -1,0 +1,191 @@
+"""The Robot page in the browser, as an operator uses it: register a robot, start its
+agent with the token the page shows, deploy a policy, run it with the sim twin side by
+side, and stop it with the e-stop.
+
+Runs the real `dolly up` on loopback, a real `dolly agent` (twin backend) in a
+subprocess, and drives Debian's Chromium with Playwright.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from tests.e2e.conftest import screenshot
+from tests.e2e.test_studio import api
+from tests.test_cli import DOLLY
+
+pytestmark = pytest.mark.slow
+
+ROBOT = "e2e-rosie"
+
+
+def register_policy(data_dir: Path, task: str = "base") -> int:
+    """An untrained PPO policy in the studio's registry, with its ONNX file and contract,
+    as a training job leaves one (the studio has the SQLite file open: that is fine)."""
+    from app.core.config import Settings
+    from app.core.db import Database
+    from app.policies import PolicyRegistry
+    from tests.robot.agent.conftest import export_policy_folder
+    from worker.export import sha256_file
+
+    db = Database(Settings(data_dir=data_dir), upgrade=False)
+    try:
+        registry = PolicyRegistry(db)
+        policy = registry.create(algo="ppo", task=task)
+        assert policy.id is not None
+        folder = export_policy_folder(registry.folder(policy.id), task=task, policy_id=policy.id)
+        files = {"onnx": folder / "policy.onnx", "contract": folder / "contract.json"}
+        registry.update(policy.id, artifacts={k: {"file": f.name, "sha256": sha256_file(f)} for k, f in files.items()})
+        return policy.id
+    finally:
+        db.dispose()
+
+
+@pytest.fixture
+def agent_of(tmp_path) -> Iterator:
+    """Start `dolly agent` for a robot; stopped (Ctrl-C) at the end of the test."""
+    processes: list[subprocess.Popen[str]] = []
+
+    def start(studio, token: str, name: str) -> subprocess.Popen[str]:
+        # A generous watchdog: the browser, the studio and the agent share two cores here, and
+        # this test is about the e-stop (the watchdog has tests of its own, tests/robot/agent).
+        command = [DOLLY, "agent", "--studio", studio.url, "--name", name, "--backend", "twin", "--deadline-ms", "1000"]
+        process = subprocess.Popen(
+            [*command, "--state-dir", str(tmp_path / "agent")],
+            env={**os.environ, "DOLLY_AGENT_TOKEN": token},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        processes.append(process)
+        return process
+
+    yield start
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+
+
+IMAGE_LOADED = """id => {
+  const img = document.querySelector(`[data-testid="${id}"]`);
+  return !!img && img.complete && img.naturalWidth > 0;
+}"""
+
+
+def image_loaded(page, testid: str, timeout_ms: int = 20_000) -> None:
+    """Wait for the <img> to show a decoded frame (a blob URL that loaded, not just a src)."""
+    page.wait_for_function(IMAGE_LOADED, arg=testid, timeout=timeout_ms)
+
+
+def steps_advance(page, timeout_s: float = 30.0) -> bool:
+    """True once the run's step counter passed 5 and then moved on by 10 more; False if the
+    run ended first (the counter shows a dash until the run's first step)."""
+    deadline = time.monotonic() + timeout_s
+    first: int | None = None
+    while time.monotonic() < deadline:
+        if page.get_by_test_id("run-status").inner_text() != "running":
+            return False
+        text = page.get_by_test_id("live-step").inner_text()
+        if text.isdigit():
+            step = int(text)
+            if first is None and step >= 5:
+                first = step
+            elif first is not None and step >= first + 10:
+                return True
+        page.wait_for_timeout(100)
+    raise AssertionError(f"the step counter did not advance: {page.get_by_test_id('live-step').inner_text()!r}")
+
+
+def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
+    from playwright.sync_api import expect
+
+    policy_id = register_policy(studio_up.data_dir)
+    page.goto(f"{studio_up.url}/#/robot")
+    expect(page.get_by_test_id("nav-robot")).to_have_attribute("aria-current", "page")
+    estop = page.get_by_test_id("estop")
+    expect(estop).to_be_visible()
+
+    # Register: the token is shown once, with the command to run on the robot.
+    page.get_by_test_id("robot-name").fill(ROBOT)
+    page.get_by_test_id("robot-backend").select_option("twin")
+    page.get_by_test_id("robot-register").click()
+    token = page.get_by_test_id("robot-token").inner_text().strip()
+    assert len(token) >= 20
+    command = page.get_by_test_id("agent-command").inner_text().strip()
+    assert command == f"DOLLY_AGENT_TOKEN={token} dolly agent --studio {studio_up.url} --name {ROBOT} --backend twin"
+    robot_id = next(r["id"] for r in api(studio_up, "/api/robots")["items"] if r["name"] == ROBOT)
+    row = page.locator(f'[data-testid="robot-row"][data-robot-id="{robot_id}"]')
+    expect(row.get_by_test_id("robot-online")).to_have_attribute("data-online", "false")
+
+    agent = agent_of(studio_up, token, ROBOT)
+    expect(row.get_by_test_id("robot-online")).to_have_attribute("data-online", "true", timeout=30_000)
+    assert agent.poll() is None
+    selected = page.get_by_test_id("robot-selected")
+    expect(selected).to_have_attribute("data-robot-id", str(robot_id))
+    expect(page.get_by_test_id("live-connection")).to_have_attribute("data-state", "connected", timeout=10_000)
+
+    # Deploy the policy: pending, then the agent's answer.
+    page.get_by_test_id("deploy-policy").select_option(str(policy_id))
+    page.get_by_test_id("deploy-button").click()
+    expect(selected.get_by_test_id("deploy-status")).to_have_attribute("data-status", "ready", timeout=30_000)
+    expect(selected.get_by_test_id("deployed-policy")).to_have_text(f"policy {policy_id}")
+    expect(page.get_by_test_id("report-policy")).to_have_value(str(policy_id))
+    expect(page.get_by_test_id("report-empty")).to_be_visible()  # no run yet
+
+    # Run from P3 in real time: both cameras and the step counter come alive; then the
+    # e-stop ends the run, stopped for the reason estop.
+    page.get_by_test_id("run-start").select_option("P3")
+    expect(page.get_by_test_id("run-realtime")).to_be_checked()
+    expect(page.get_by_test_id("run-button")).to_be_enabled(timeout=15_000)
+    page.get_by_test_id("run-button").click()
+    expect(page.get_by_test_id("run-status")).to_have_text("running", timeout=15_000)
+    assert steps_advance(page)
+    image_loaded(page, "live-camera-real")
+    image_loaded(page, "live-camera-sim")
+    screenshot(page, "robot-running")
+    estop.click()
+    expect(page.get_by_test_id("estop-result")).to_contain_text(f"Stop sent to {ROBOT}")
+    expect(page.get_by_test_id("run-status")).to_have_text("stopped", timeout=15_000)
+    runs = api(studio_up, f"/api/runs?robot_id={robot_id}&include_series=false")["items"]
+    ended = [(r["id"], r["reason"], r["steps"], r["safety_events"]) for r in runs]
+    assert page.get_by_test_id("run-reason").inner_text() == "estop", ended
+    expect(page.get_by_test_id("live-events")).to_contain_text("safety estop")
+    # The keyboard stops too (Escape, wherever the focus is): no run to stop now, but sent.
+    page.get_by_test_id("robot-name").focus()
+    page.keyboard.press("Escape")
+    expect(page.get_by_test_id("estop-result")).to_have_text(f"Stop sent to {ROBOT}")
+    assert (runs[-1]["status"], runs[-1]["outcome"], runs[-1]["reason"]) == ("stopped", "stopped", "estop")
+    assert len(runs) == 1, ended
+
+    # The stopped run counts in the policy's sim-to-real report.
+    expect(page.get_by_test_id("report-runs")).to_contain_text(f"{len(runs)} run", timeout=10_000)
+    expect(page.get_by_test_id("table-ii")).to_contain_text("Centre (P3)")
+    expect(page.get_by_test_id("table-iii")).to_be_visible()
+    expect(page.get_by_test_id("report-markdown")).to_have_attribute(
+        "href", re.compile(rf"/api/policies/{policy_id}/sim2real\?format=markdown$")
+    )
+    screenshot(page, "robot-stopped")
+
+    # A sim-to-real campaign (one run from each of P1, P3, P5): its progress, then cancel it.
+    page.get_by_test_id("campaign-runs-per-start").fill("1")
+    page.get_by_test_id("campaign-random-runs").fill("0")
+    page.get_by_test_id("campaign-start").click()
+    progress = page.get_by_test_id("campaign-progress")
+    expect(progress).to_have_attribute("data-status", "running", timeout=10_000)
+    expect(progress).to_contain_text("/ 3 runs")
+    page.get_by_test_id("campaign-cancel").click()
+    expect(progress).to_have_attribute("data-status", "cancelled", timeout=15_000)
+    assert api(studio_up, f"/api/robots/{robot_id}/sim2real")["status"] == "cancelled"
+    screenshot(page, "robot-campaign")
