@@ -57,7 +57,8 @@ def bench_agent(policy_folder: Path, inferences: int = 5000, seconds: float = 20
     deadline = time.monotonic() + seconds
     try:
         while time.monotonic() < deadline:
-            done = loop.run(Run(run_id=runs, start="random", seed=runs, realtime=True, frame_hz=0))
+            left = max(1.0, deadline - time.monotonic())
+            done = loop.run(Run(run_id=runs, start="random", seed=runs, realtime=True, frame_hz=0, max_seconds=left))
             runs += 1
             steps_in_runs += done.steps
     finally:
