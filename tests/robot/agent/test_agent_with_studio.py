@@ -301,3 +301,47 @@ def test_malformed_messages_crash_neither_side(studio, start_agent, policy_folde
         parse_studio_message('{"type": "run", "run_id": "soon"}')
     deploy_state = deploy(studio, robot_id, add_policy(studio, policy_folder))
     assert deploy_state["deploy_status"] == "ready" and agent.thread.is_alive()
+
+
+def test_the_agent_answers_garbage_from_a_studio_with_an_error_and_keeps_serving(tmp_path):
+    """A fake studio (a plain WebSocket server) sends the real agent malformed messages."""
+    from websockets.sync.server import serve
+
+    received: list[dict] = []
+    done = threading.Event()
+
+    def studio_side(ws) -> None:
+        received.append(json.loads(ws.recv()))  # hello
+        ws.send(json.dumps({"type": "welcome", "robot_id": 1, "heartbeat_s": 0.2}))
+        for garbage in ("{not json", json.dumps({"type": "run", "run_id": "soon"}), json.dumps({"type": "dance"})):
+            ws.send(garbage)
+        errors = 0
+        while errors < 3:  # heartbeats come in between
+            message = json.loads(ws.recv(timeout=10))
+            received.append(message)
+            errors += message["type"] == "error"
+        ws.send(json.dumps({"type": "run", "run_id": 5, "start": "P3"}))  # no policy deployed
+        while not any(m.get("run_id") == 5 for m in received):
+            received.append(json.loads(ws.recv(timeout=10)))
+        done.set()
+        ws.recv(timeout=10)
+
+    port = free_port()
+    with serve(studio_side, "127.0.0.1", port) as server:
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        backend = TwinRobot(seed=0)
+        agent = Agent(backend, AgentOptions(f"http://127.0.0.1:{port}", "token", "twin-x", tmp_path / "agent"))
+        thread = threading.Thread(target=agent.run_forever, daemon=True)
+        thread.start()
+        try:
+            assert done.wait(30)
+            assert agent.connected.is_set() and thread.is_alive()
+        finally:
+            agent.shutdown()
+            thread.join(timeout=10)
+            server.shutdown()
+    assert received[0]["type"] == "hello" and received[0]["deployed"] is None
+    errors = [m["detail"] for m in received if m["type"] == "error"]
+    assert len(errors) == 4 and all("invalid message" in e for e in errors[:3])
+    assert "no policy is deployed" in errors[3]
+    assert any(m["type"] == "heartbeat" for m in received)
