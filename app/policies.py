@@ -37,16 +37,10 @@ class PolicyRegistry:
             return policy
 
     def update(self, policy_id: int, **fields: Any) -> Policy:
-        with self.db.session() as session:
-            policy = session.get(Policy, policy_id)
-            if policy is None:
-                raise PolicyNotFoundError(f"no policy {policy_id}")
-            for name, value in fields.items():
-                setattr(policy, name, value)
-            session.add(policy)
-            session.commit()
-            session.refresh(policy)
-            return policy
+        policy = self.db.update(Policy, policy_id, fields)
+        if policy is None:
+            raise PolicyNotFoundError(f"no policy {policy_id}")
+        return policy
 
     def delete(self, policy_id: int) -> None:
         with self.db.session() as session:

@@ -12,15 +12,18 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy import event
 from sqlalchemy.engine import Engine
-from sqlmodel import Session, create_engine
+from sqlalchemy.exc import InvalidRequestError
+from sqlalchemy.orm.exc import StaleDataError
+from sqlmodel import Session, SQLModel, create_engine
 
 from app.core.config import Settings
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
+Row = TypeVar("Row", bound=SQLModel)
 
 
 def _ensure_sqlite_folder(database_url: str) -> None:
@@ -83,6 +86,23 @@ class Database:
     def session(self) -> Iterator[Session]:
         with Session(self.engine, expire_on_commit=False) as session:
             yield session
+
+    def update(self, model: type[Row], row_id: int, fields: dict[str, Any]) -> Row | None:
+        """Set `fields` on one row and return it; None when there is no such row, or it was
+        deleted by another session while this one changed it."""
+        with self.session() as session:
+            row = session.get(model, row_id)
+            if row is None:
+                return None
+            for name, value in fields.items():
+                setattr(row, name, value)
+            session.add(row)
+            try:
+                session.commit()
+                session.refresh(row)
+            except (StaleDataError, InvalidRequestError):
+                return None
+            return row
 
     def dispose(self) -> None:
         self.engine.dispose()

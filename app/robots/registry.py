@@ -15,8 +15,7 @@ import hmac
 import secrets
 from typing import Any
 
-from sqlalchemy.exc import IntegrityError, InvalidRequestError
-from sqlalchemy.orm.exc import StaleDataError
+from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, select
 
 from app.core.db import Database
@@ -75,19 +74,10 @@ class RobotRegistry:
             return list(session.exec(select(Robot).order_by(col(Robot.id))).all())
 
     def update(self, robot_id: int, **fields: Any) -> Robot:
-        with self.db.session() as session:
-            robot = session.get(Robot, robot_id)
-            if robot is None:
-                raise RobotNotFoundError(f"no robot {robot_id}")
-            for name, value in fields.items():
-                setattr(robot, name, value)
-            session.add(robot)
-            try:
-                session.commit()
-                session.refresh(robot)
-            except (StaleDataError, InvalidRequestError):  # deleted by another request meanwhile
-                raise RobotNotFoundError(f"no robot {robot_id}") from None
-            return robot
+        robot = self.db.update(Robot, robot_id, fields)  # None also when deleted meanwhile
+        if robot is None:
+            raise RobotNotFoundError(f"no robot {robot_id}")
+        return robot
 
     def delete(self, robot_id: int) -> None:
         """Delete the robot; its runs go with it (the foreign key cascades)."""

@@ -26,8 +26,6 @@ from typing import Any
 
 from pydantic import BaseModel
 from sqlalchemy import func
-from sqlalchemy.exc import InvalidRequestError
-from sqlalchemy.orm.exc import StaleDataError
 from sqlmodel import col, select
 
 from app.core.db import Database
@@ -180,19 +178,10 @@ class RunStore:
             return run
 
     def update(self, run_id: int, **fields: Any) -> Run:
-        with self.db.session() as session:
-            run = session.get(Run, run_id)
-            if run is None:
-                raise RunNotFoundError(f"no run {run_id}")
-            for name, value in fields.items():
-                setattr(run, name, value)
-            session.add(run)
-            try:
-                session.commit()
-                session.refresh(run)
-            except (StaleDataError, InvalidRequestError):  # its robot was deleted meanwhile
-                raise RunNotFoundError(f"no run {run_id}") from None
-            return run
+        run = self.db.update(Run, run_id, fields)  # None also when its robot was deleted meanwhile
+        if run is None:
+            raise RunNotFoundError(f"no run {run_id}")
+        return run
 
     def page(
         self,
