@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from typing import NamedTuple
 
 import pybullet
 
 from robot.camera import CameraPose, turret_camera_pose
-from robot.config import DYNAMICS_NAMES, TaskConfig
+from robot.config import DYNAMICS_NAMES, RobotConfig, TaskConfig
 from robot.world import World
 
 
@@ -44,6 +44,21 @@ class RobotState(NamedTuple):
     yaw_rate_rad_s: float
     pan_rad: float
     tilt_rad: float
+
+
+def action_scales(robot: RobotConfig) -> tuple[float, float, float, float]:
+    """What an action of 1 means for throttle, steering, pan and tilt: the robot's top rates."""
+    return (robot.max_speed_m_s, robot.max_yaw_rate_rad_s, robot.max_pan_rate_rad_s, robot.max_tilt_rate_rad_s)
+
+
+def command_from_action(action: Iterable[float], scales: Sequence[float]) -> DriveCommand:
+    """An action in [-1, 1] per field (throttle, steering[, pan, tilt]) in the robot's units."""
+    return DriveCommand(*(float(a) * s for a, s in zip(action, scales, strict=False)))
+
+
+def action_from_command(command: DriveCommand, scales: Sequence[float], size: int) -> list[float]:
+    """The inverse of `command_from_action` for the first `size` fields."""
+    return [value / scale for value, scale in zip(command[:size], scales[:size], strict=True)]
 
 
 def lag_factor(dt_s: float, time_constant_s: float) -> float:

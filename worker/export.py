@@ -106,11 +106,6 @@ def export_onnx(policy: BasePolicy, path: Path, **normaliser: Any) -> Path:
     return path
 
 
-def parity_error(policy: BasePolicy, onnx_path: Path, observations: np.ndarray) -> float:
-    """Largest difference between onnxruntime's actions and SB3's `predict` on `observations`."""
-    return parity_report(policy, onnx_path, observations)["onnx_vs_sb3"]
-
-
 def parity_report(policy: BasePolicy, onnx_path: Path, observations: np.ndarray, **normaliser: Any) -> dict[str, float]:
     """Largest differences between onnxruntime's actions, SB3's `predict`, and the same
     network evaluated in float64 (the exact function, up to float64 rounding).

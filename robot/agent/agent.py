@@ -28,7 +28,7 @@ from urllib.parse import urljoin, urlsplit, urlunsplit
 
 from robot.agent.backend import RobotBackend
 from robot.agent.control import ControlLoop
-from robot.agent.policy import OnnxPolicy, PolicyRefusedError, RobotProfile, sha256_bytes
+from robot.agent.policy import OnnxPolicy, PolicyRefusedError, RobotProfile
 from robot.agent.protocol import (
     CLOSE_UNAUTHORISED,
     AgentError,
@@ -304,10 +304,6 @@ class Agent:
             if contract.get("policy_id") not in (None, order.policy_id):
                 raise PolicyRefusedError(
                     f"the contract is for policy {contract.get('policy_id')}, not {order.policy_id}"
-                )
-            if sha256_bytes(onnx) != order.sha256:
-                raise PolicyRefusedError(
-                    f"the ONNX file's sha256 {sha256_bytes(onnx)[:12]}... is not the deployed {order.sha256[:12]}..."
                 )
             policy = OnnxPolicy(onnx, contract, self.profile, expected_sha256=order.sha256)
         except PolicyRefusedError as error:

@@ -31,7 +31,7 @@ from robot.agent.protocol import (
 )
 from robot.agent.safety import SafetyEventRecord, SafetyLayer, SafetyLimits, Watchdog
 from robot.config import RewardCoefficients, TaskConfig
-from robot.dynamics import DriveCommand
+from robot.dynamics import action_from_command, action_scales, command_from_action
 from robot.framing import Framing
 from robot.overlay import draw_framing_overlay
 from robot.shot import ShotTracker
@@ -58,12 +58,7 @@ class ControlLoop:
         self.dt_s = 1.0 / self.hz
         self.safety = SafetyLayer(limits or SafetyLimits.for_robot(self.config), self.dt_s)
         self.task = policy.task
-        self._scale = (
-            self.config.robot.max_speed_m_s,
-            self.config.robot.max_yaw_rate_rad_s,
-            self.config.robot.max_pan_rate_rad_s,
-            self.config.robot.max_tilt_rate_rad_s,
-        )
+        self._scales = action_scales(self.config.robot)
         self.stopped_at: float | None = None
         """When the robot was last told to stop (monotonic), for the e-stop's latency."""
         self.watchdog = Watchdog(self.safety.limits.deadline_s, self._on_watchdog)
@@ -90,16 +85,6 @@ class ControlLoop:
         self.watchdog.close()
 
     # -- one run ---------------------------------------------------------------------
-    def _command(self, action: np.ndarray) -> DriveCommand:
-        scale = self._scale
-        if self.task == "full":
-            return DriveCommand(*(float(a) * s for a, s in zip(action, scale, strict=True)))
-        return DriveCommand(float(action[0]) * scale[0], float(action[1]) * scale[1])
-
-    def _normalised(self, command: DriveCommand) -> list[float]:
-        size = len(self.policy.contract["action"]["fields"])
-        return [value / scale for value, scale in zip(command[:size], self._scale[:size], strict=True)]
-
     def _frame(self, run_id: int, step: int, image: np.ndarray | None, framing: Framing) -> None:
         """The camera's JPEG with the framing overlay the robot measured (the studio shows
         it beside the sim's, drawn the same way)."""
@@ -122,6 +107,7 @@ class ControlLoop:
         safety.begin(order.max_seconds)
         observation = backend.get_observation()
         tracker.reset(observation.framing)
+        self.stopped_at = None
         self.emit(RunStarted(run_id=order.run_id, start=order.start, seed=order.seed))
         frame_every = max(1, round(self.hz / order.frame_hz)) if order.frame_hz > 0 else 0
         if frame_every:
@@ -137,7 +123,7 @@ class ControlLoop:
                 tick = time.perf_counter()
                 action = policy.act(obs_vector)
                 inference_ms = (time.perf_counter() - tick) * 1000
-                command, event = safety.filter(self._command(action))
+                command, event = safety.filter(command_from_action(action, self._scales))
                 if event is not None and event.stops:
                     outcome, reason = "stopped", event.event
                     self._safety_event(order.run_id, tracker.steps, event)
@@ -152,7 +138,7 @@ class ControlLoop:
                 observation = backend.get_observation()
                 state = observation.state
                 position = (state.x_m, state.y_m) if observation.position_known else None
-                applied = self._normalised(command)
+                applied = action_from_command(command, self._scales, policy.action_size)
                 score = tracker.step(observation.framing, applied, position)
                 total += score.reward
                 now = time.monotonic()
@@ -194,6 +180,6 @@ class ControlLoop:
         finally:
             self.watchdog.disarm()
             backend.stop()
-            if self.stopped_at is None or outcome != "stopped":
+            if self.stopped_at is None:  # not stopped from outside the loop (e-stop, watchdog)
                 self.stopped_at = time.monotonic()
         return RunFinished(run_id=order.run_id, outcome=outcome, reason=reason, steps=tracker.steps, total_reward=total)

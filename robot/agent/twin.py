@@ -18,10 +18,13 @@ import numpy as np
 import pybullet
 
 from robot.agent.backend import RobotBackend, RobotObservation
+from robot.camera import PinholeCamera
 from robot.config import TaskConfig
 from robot.detector import detect_subject
 from robot.dynamics import BulletDynamics, DriveCommand, lag_factor
-from robot.starts import sample_start, validate_start_spec
+from robot.envs.dolly_in import place_at_start
+from robot.framing import AnalyticFraming
+from robot.starts import validate_start_spec
 from robot.world import Lighting, World
 
 TWIN_STARTS = ("P1", "P2", "P3", "P4", "P5", "left", "centre", "right", "random")
@@ -52,6 +55,7 @@ class TwinRobot(RobotBackend):
         self.config = config or TaskConfig()
         self.twin = twin or TwinConfig()
         self._rng = np.random.default_rng(seed)
+        self._start_check = AnalyticFraming(PinholeCamera(self.config.camera), self.config.subject)
         self._world: World | None = None
         self._dynamics: BulletDynamics | None = None
         self._stop = threading.Event()
@@ -85,11 +89,8 @@ class TwinRobot(RobotBackend):
             raise ValueError(f"the twin starts from {', '.join(self.starts)}, not {start!r}")
         rng = np.random.default_rng(seed) if seed is not None else self._rng
         twin = self.twin
-        start_pose = sample_start(validate_start_spec(start), rng, self.config.starts)
-        # As `DollyInEnv.reset`: Base control has no tilt action, so the camera is set to
-        # the fixed tilt; Full control starts level.
-        tilt = self.config.base_tilt_rad if task == "base" else 0.0
-        dynamics.reset(start_pose.x_m, start_pose.y_m, start_pose.yaw_rad, 0.0, tilt)
+        # Drawn first, as the env draws it from the same seed: the run's sim twin starts alike.
+        place_at_start(dynamics, validate_start_spec(start), rng, self.config, task, self._start_check)
         friction = float(rng.uniform(*twin.friction_range))
         mass_scale = float(rng.uniform(*twin.mass_scale_range))
         lag_s = float(rng.uniform(*twin.motor_lag_range_s))

@@ -18,7 +18,7 @@ import numpy as np
 
 from robot.camera import CameraPose, PinholeCamera
 from robot.config import RewardCoefficients, TaskConfig
-from robot.dynamics import DriveCommand, Dynamics, make_dynamics
+from robot.dynamics import Dynamics, action_scales, command_from_action, make_dynamics
 from robot.framing import NOT_VISIBLE, AnalyticFraming, Framing, make_framing_sensor
 from robot.overlay import draw_framing_overlay
 from robot.reward import coefficients_from
@@ -27,8 +27,25 @@ from robot.spaces import ACTION_FIELDS, action_space, observation_space, validat
 from robot.starts import StartPose, sample_start, validate_start_spec
 from robot.world import Lighting, World
 
-__all__ = ["FAILURES", "DollyInEnv"]
+__all__ = ["FAILURES", "DollyInEnv", "place_at_start"]
 _MAX_START_DRAWS = 50
+
+
+def place_at_start(
+    dynamics: Dynamics, spec: str, rng: np.random.Generator, config: TaskConfig, task: str, check: AnalyticFraming
+) -> StartPose:
+    """Draw a start of `spec` from which the camera sees the subject and put the robot
+    there at rest, the turret as a shot begins: Base control has no tilt action, so the
+    camera sits at the fixed tilt; Full control starts level. The env and the robot
+    agent's twin both start shots here, so a run and its sim twin start alike."""
+    tilt = config.base_tilt_rad if task == "base" else 0.0
+    for _ in range(_MAX_START_DRAWS):
+        start = sample_start(spec, rng, config.starts)
+        dynamics.reset(start.x_m, start.y_m, start.yaw_rad, 0.0, tilt)
+        # Visibility is checked with the exact projection, whatever the sensor.
+        if check.measure(dynamics.camera_pose(), None, None).visible:
+            return start
+    raise RuntimeError(f"no start of {spec!r} sees the subject; check StartConfig")  # pragma: no cover
 
 
 class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -90,17 +107,10 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         self._world: World | None = None
         self.dynamics: Dynamics = make_dynamics(dynamics, self.config, self._get_world)
         self.sensor = make_framing_sensor(sensor, self.camera, self.config.subject)
-        # Starts are checked for visibility with the exact projection, whatever the sensor.
         self._start_check = AnalyticFraming(self.camera, self.config.subject)
         self.shot = ShotTracker(self.task, self.config, self.reward_coefficients, self.max_steps)
 
-        robot = self.config.robot
-        self._action_scale = (
-            robot.max_speed_m_s,
-            robot.max_yaw_rate_rad_s,
-            robot.max_pan_rate_rad_s,
-            robot.max_tilt_rate_rad_s,
-        )
+        self._action_scales = action_scales(self.config.robot)
         self._reset_bookkeeping()
 
     # -- lifecycle ------------------------------------------------------------------
@@ -128,16 +138,7 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         options = options or {}
         spec = validate_start_spec(options.get("start", self.start_spec))
         self._reset_bookkeeping()
-        pan = 0.0
-        tilt = 0.0 if self.full_control else self.config.base_tilt_rad
-        for _ in range(_MAX_START_DRAWS):
-            start = sample_start(spec, self.np_random, self.config.starts)
-            self.dynamics.reset(start.x_m, start.y_m, start.yaw_rad, pan, tilt)
-            if self._start_check.measure(self.dynamics.camera_pose(), None, None).visible:
-                break
-        else:  # pragma: no cover - the start ranges of StartConfig always see the subject
-            raise RuntimeError(f"no start of {spec!r} sees the subject; check StartConfig")
-        self.start_pose = start
+        self.start_pose = place_at_start(self.dynamics, spec, self.np_random, self.config, self.task, self._start_check)
         self.lighting = Lighting.sample(self.np_random) if self.vary_lighting else Lighting()
         self.shot.reset(self._measure())
         return self._observation(), self._info({name: 0.0 for name in self.shot.reward_term_names})
@@ -154,11 +155,7 @@ class DollyInEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.shot.outcome is not None:
             raise RuntimeError(f"the episode has ended ({self.shot.outcome}); call reset()")
         act = self._validated_action(action)
-        scale = self._action_scale
-        if self.full_control:
-            command = DriveCommand(act[0] * scale[0], act[1] * scale[1], act[2] * scale[2], act[3] * scale[3])
-        else:
-            command = DriveCommand(act[0] * scale[0], act[1] * scale[1])
+        command = command_from_action(act, self._action_scales)
         state = self.dynamics.step(command)
         score = self.shot.step(self._measure(), act, (state.x_m, state.y_m))
         terminated = score.outcome is not None and score.outcome != "timeout"

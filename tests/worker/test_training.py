@@ -33,7 +33,7 @@ def test_the_onnx_export_matches_sb3_predict(algo, tmp_path):
     from stable_baselines3 import PPO, TD3
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    from worker.export import export_onnx, parity_error, parity_holds, parity_observations, parity_report
+    from worker.export import export_onnx, parity_holds, parity_observations, parity_report
 
     env = DollyInEnv(task="full")
     if algo == "ppo":
@@ -44,8 +44,8 @@ def test_the_onnx_export_matches_sb3_predict(algo, tmp_path):
         policy = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 1e-3)
     path = export_onnx(policy, tmp_path / "policy.onnx")
     observations = parity_observations("full", 1000)
-    assert parity_error(policy, path, observations) <= 1e-5
     report = parity_report(policy, path, observations)
+    assert report["onnx_vs_sb3"] <= 1e-5
     assert report["onnx_vs_exact"] <= 1e-5 and parity_holds(report)
 
 

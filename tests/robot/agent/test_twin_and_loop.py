@@ -129,3 +129,17 @@ def test_the_watchdog_stops_a_stalled_loop(base_policy_folder):
     assert robot.stopped_during_stall  # the robot was stopped while the loop was stuck
     assert (done.outcome, done.reason) == ("stopped", "watchdog")
     assert any(isinstance(m, Safety) and m.event == "watchdog" and "deadline" in m.detail for m in messages)
+
+
+@pytest.mark.parametrize("task", ["base", "full"])
+def test_a_twin_run_starts_where_its_sim_twin_does(twin, task):
+    from robot.envs.dolly_in import DollyInEnv
+
+    env = DollyInEnv(task=task, start="random")
+    for seed in range(5):
+        env.reset(seed=seed)
+        twin.reset("random", seed, task)
+        sim, real = env.dynamics.state, twin.get_observation().state
+        assert (real.x_m, real.y_m) == pytest.approx((sim.x_m, sim.y_m), abs=1e-3)
+        assert real.yaw_rad == pytest.approx(sim.yaw_rad, abs=1e-3)
+        assert real.tilt_rad == pytest.approx(sim.tilt_rad, abs=1e-3)  # Base: the fixed tilt; Full: level
