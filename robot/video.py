@@ -1,4 +1,5 @@
-"""Writing camera views to a video file: MP4 (or AVI) through OpenCV, GIF through Pillow."""
+"""Camera views out of the process: JPEG frames for streaming (teleop, the robot agent, a
+run's sim twin) and video files, MP4 (or AVI) through OpenCV, GIF through Pillow."""
 
 from __future__ import annotations
 
@@ -8,6 +9,16 @@ from pathlib import Path
 import numpy as np
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".gif")
+
+
+def encode_jpeg(rgb: np.ndarray, quality: int) -> bytes:
+    """An RGB uint8 image as JPEG bytes."""
+    import cv2
+
+    ok, jpeg = cv2.imencode(".jpg", np.ascontiguousarray(rgb[:, :, ::-1]), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
+        raise RuntimeError("JPEG encoding failed")
+    return jpeg.tobytes()
 
 
 def write_video(path: str | Path, frames: Sequence[np.ndarray], fps: float = 30.0) -> Path:

@@ -22,13 +22,11 @@ import json
 import math
 from typing import Any
 
-import cv2
-import numpy as np
-
 from app.policies import PolicyRegistry
 from app.robots.runs import StepSample
 from robot.agent.policy import OnnxPolicy, RobotProfile
 from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS, TaskConfig
+from robot.video import encode_jpeg
 
 FRAME_WIDTH_PX = 320
 """The live view's sim frames; the height keeps the camera's 120 x 80 frame (3:2)."""
@@ -96,12 +94,7 @@ class ShadowRun:
     def jpeg(self, width_px: int = FRAME_WIDTH_PX) -> bytes:
         """The twin's camera view now, with the framing overlay, as JPEG."""
         height_px = round(width_px * FRAME_HEIGHT_UNITS / FRAME_WIDTH_UNITS)
-        rgb = self.env.render_camera(width_px, overlay=True, height_px=height_px)
-        bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
-        ok, encoded = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
-        if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
-            raise RuntimeError("JPEG encoding failed")
-        return np.asarray(encoded).tobytes()
+        return encode_jpeg(self.env.render_camera(width_px, overlay=True, height_px=height_px), JPEG_QUALITY)
 
     def close(self) -> None:
         self.env.close()

@@ -29,6 +29,7 @@ from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS
 from robot.envs.dolly_in import DollyInEnv
 from robot.overlay import draw_framing_overlay
 from robot.spaces import ACTION_FIELDS
+from robot.video import encode_jpeg
 
 FRAME_WIDTH = 320
 FRAME_HEIGHT = 240
@@ -318,11 +319,7 @@ class TeleopSession:
                 1,
                 cv2.LINE_AA,
             )
-        ok, jpeg = cv2.imencode(
-            ".jpg", cv2.cvtColor(frame, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
-        )
-        assert ok
-        return jpeg.tobytes()
+        return encode_jpeg(frame, JPEG_QUALITY)
 
     def hello(self) -> p.Hello:
         return p.Hello(

@@ -14,7 +14,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import cv2
 import numpy as np
 
 from robot.agent.backend import RobotBackend
@@ -35,6 +34,7 @@ from robot.dynamics import action_from_command, action_scales, command_from_acti
 from robot.framing import Framing
 from robot.overlay import draw_framing_overlay
 from robot.shot import ShotTracker
+from robot.video import encode_jpeg
 
 Emit = Callable[[Any], None]
 """Where the loop's messages go (the agent's outbound queue); must not block."""
@@ -90,10 +90,8 @@ class ControlLoop:
         it beside the sim's, drawn the same way)."""
         if image is None:
             return
-        view = draw_framing_overlay(image, framing, self.config.targets)
-        ok, jpeg = cv2.imencode(".jpg", view[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
-        if ok:
-            self.emit(Frame(run_id=run_id, step=step, jpeg_b64=base64.b64encode(jpeg.tobytes()).decode()))
+        jpeg = encode_jpeg(draw_framing_overlay(image, framing, self.config.targets), JPEG_QUALITY)
+        self.emit(Frame(run_id=run_id, step=step, jpeg_b64=base64.b64encode(jpeg).decode()))
 
     def _safety_event(self, run_id: int, step: int, record: SafetyEventRecord) -> None:
         self.emit(Safety(run_id=run_id, event=record.event, detail=record.detail, step=step))  # type: ignore[arg-type]
