@@ -9,7 +9,9 @@ imitation itself, so the studio server never loads torch.
 A recording in progress is flushed to its partial file every `flush_steps` steps (in
 the studio's storage: replaced atomically in a folder, one PUT of the whole take so far
 to S3), so a process killed mid-take leaves the steps up to the last flush;
-`DemoLibrary.recover_interrupted` finds it after a crash.
+`DemoLibrary.recover_interrupted` finds it after a crash. When that periodic flush fails
+(the storage cannot be written), `add_step` raises `FlushError` with the step already
+kept in memory: the caller decides whether to pause, and `flush()` again later.
 """
 
 from __future__ import annotations
@@ -28,6 +30,15 @@ from robot.spaces import ACTION_FIELDS
 
 class RecorderError(RuntimeError):
     """The recorder was used out of order (a step before begin, a save after discard)."""
+
+
+class FlushError(RuntimeError):
+    """The periodic flush of `add_step` failed; the step itself is kept in memory.
+
+    The storage's own error (an `OSError` for a folder, boto3's for S3) is the
+    `__cause__`, and its text the message. Nothing recorded is lost while the recorder
+    lives: `flush()` again once the storage can be written.
+    """
 
 
 class Recorder:
@@ -96,7 +107,10 @@ class Recorder:
         operator_input: Sequence[float] | np.ndarray | None = None,
         timestamp: float | None = None,
     ) -> None:
-        """One env step: the action taken and what followed it."""
+        """One env step: the action taken and what followed it.
+
+        Raises `FlushError` when this step's periodic flush fails (the step is kept).
+        """
         if self.demo_id is None or self._finished:
             raise RecorderError("add_step needs a recording in progress: call begin() first")
         if self._terminal:
@@ -124,7 +138,10 @@ class Recorder:
         self._timestamps.append(now if timestamp is None else float(timestamp))
         self._terminal = bool(terminal)
         if self.length % self.flush_steps == 0:
-            self.flush()
+            try:
+                self.flush()
+            except Exception as error:  # any storage's failure: the step above is kept all the same
+                raise FlushError(str(error) or type(error).__name__) from error
 
     def demonstration(self) -> Demonstration:
         """The take so far."""

@@ -133,12 +133,22 @@ class ErrorsTelemetry(BaseModel):
     area: float
 
 
+PauseReason = Literal["gamepad", "storage"]
+"""Why a take is paused: the gamepad was unplugged, or the take cannot be written to storage."""
+
+
 class RecordingTelemetry(BaseModel):
     state: Literal["idle", "recording", "paused", "stopped"]
-    """idle: free driving; recording; paused: the gamepad was unplugged; stopped: save or discard next."""
+    """idle: free driving; recording; paused (see `paused_reason`); stopped: save or discard next."""
     steps: int = 0
     duration_s: float = 0.0
     demo_id: int | None = None
+    paused_reason: PauseReason | None = None
+    """While paused: "storage" when the take's flush failed (it resumes by itself once a
+    retry succeeds), else "gamepad" (it resumes when the pad is back). None otherwise."""
+    storage_error: str | None = None
+    """Why the take cannot be written, from the failed flush until a retry succeeds (or
+    the take is saved or discarded); None while the storage is fine."""
 
 
 class InputTelemetry(BaseModel):
@@ -198,7 +208,9 @@ class Error(BaseModel):
     type: Literal["error"] = "error"
     message: str
     about: str | None = None
-    """The type of the client message that caused it, when known."""
+    """The type of the client message that caused it, when known; or what the server
+    itself was doing: "connect" (the studio is busy), "flush" (writing the take in
+    progress failed: the take pauses), "tick" (a control step failed)."""
 
 
 class Pong(BaseModel):

@@ -6,13 +6,20 @@ telemetry and a JPEG of the camera view. It is synchronous and knows nothing of
 sockets, so it is tested directly.
 
 Recording states: `idle` (free driving, nothing recorded; the episode resets itself
-when it ends), `recording` (every step goes to the recorder), `paused` (the gamepad
-was unplugged mid-take: the world stands still and nothing is lost until it is back),
-`stopped` (the take ended, by the operator or by the episode: save or discard it).
+when it ends), `recording` (every step goes to the recorder), `paused` (the world
+stands still and nothing is lost: the gamepad was unplugged mid-take, until it is back;
+or the take's periodic flush failed, until a retry succeeds), `stopped` (the take
+ended, by the operator or by the episode: save or discard it).
+
+A flush that fails does not end the session: the session logs it, tells the client
+once (an `error` with `about: "flush"`, from `pop_messages`), keeps the steps in memory
+and tries the flush again every `STORAGE_RETRY_S` on its clock; telemetry says
+`paused_reason: "storage"` meanwhile.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from typing import Any
@@ -22,7 +29,7 @@ import numpy as np
 
 from app.library import DemoLibrary
 from app.models import DemoSource
-from app.recorder import Recorder
+from app.recorder import FlushError, Recorder
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping, deadman_held, rate_limited, target_action
 from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS
@@ -38,6 +45,12 @@ OPERATOR_INPUT_FIELDS = ("left_x", "left_y", "right_x", "right_y", "lb", "rb")
 """The raw controls stored with every recorded step."""
 HUD_COLOUR = (235, 235, 235)
 REC_COLOUR = (255, 60, 60)
+STORAGE_RETRY_S = 1.0
+"""While a take cannot be written, its flush is tried again this often (server clock,
+seconds): it resumes within a second of the folder coming back, and a failing disk or
+bucket is asked once a second, not 30 times."""
+
+log = logging.getLogger(__name__)
 
 
 class SessionError(RuntimeError):
@@ -68,6 +81,13 @@ class TeleopSession:
         self._record_started_at = 0.0
         self._paused_for = 0.0
         self._paused_since = 0.0
+        self.paused_reason: p.PauseReason | None = None
+        """Why the take is paused (None unless `state` is "paused")."""
+        self.storage_error: str | None = None
+        """Why the take in progress cannot be written, until a flush succeeds again."""
+        self._storage_retry_at = 0.0
+        self._pad_lost = False
+        self._outbox: list[Any] = []
         self._env: DollyInEnv | None = None
         self._make_env()
 
@@ -92,14 +112,26 @@ class TeleopSession:
         self.episode_over = False
 
     def close(self) -> None:
-        """End the session; a take in progress is kept as an incomplete demo."""
-        if self.recorder is not None and self.state in ("recording", "paused", "stopped") and self.recorder.length:
-            self.recorder.flush()
-            assert self.recorder.demo_id is not None
-            self.library.mark_incomplete(self.recorder.demo_id)
-        elif self.recorder is not None and self.state != "idle":
-            self.recorder.discard()
-        self.recorder = None
+        """End the session; a take in progress is kept as an incomplete demo.
+
+        A storage that cannot be written keeps what the last good flush wrote; the
+        env is closed whatever happens, so the robot is freed for the next tab.
+        """
+        recorder, self.recorder = self.recorder, None
+        try:
+            if recorder is not None and self.state in ("recording", "paused", "stopped") and recorder.length:
+                try:
+                    recorder.flush()
+                except Exception as error:
+                    log.warning("teleop: the take's last flush failed (%s); it keeps its last flushed steps", error)
+                assert recorder.demo_id is not None
+                self.library.mark_incomplete(recorder.demo_id)
+            elif recorder is not None and self.state != "idle":
+                recorder.discard()
+        finally:
+            self._close_env()
+
+    def _close_env(self) -> None:
         if self._env is not None:
             self._env.close()
             self._env = None
@@ -145,6 +177,11 @@ class TeleopSession:
             self._make_env()
         return []
 
+    def pop_messages(self) -> list[Any]:
+        """What the session has to tell the client beyond telemetry (a failed flush), once."""
+        messages, self._outbox = self._outbox, []
+        return messages
+
     def _on_record(self, message: p.RecordMessage) -> list[Any]:
         self._require_not_recording("start another take")
         self._reset()
@@ -159,13 +196,15 @@ class TeleopSession:
         self.recorder.begin(self.obs, timestamp=0.0)
         self._record_started_at = self.clock()
         self._paused_for = 0.0
+        self._clear_storage_error()
         self.state = "recording"
         return []
 
     def _on_stop(self, message: p.StopMessage) -> list[Any]:
         if self.state not in ("recording", "paused"):
             raise SessionError("nothing is being recorded")
-        self.state = "stopped"
+        self.state = "stopped"  # from paused too: the steps kept in memory are the take
+        self.paused_reason = None
         return []
 
     def _on_save(self, message: p.SaveMessage) -> list[Any]:
@@ -173,10 +212,12 @@ class TeleopSession:
             raise SessionError("there is no take to save: record one first")
         if self.recorder.length == 0:
             raise SessionError("the take has no steps yet: drive a little before saving")
-        self.state = "stopped"
+        self.state = "stopped"  # a save that fails keeps the take here: save again, or discard
+        self.paused_reason = None
         demo = self.recorder.save(tags=message.tags, rating=message.rating, notes=message.notes)
         self.recorder = None
         self.state = "idle"
+        self._clear_storage_error()
         self._reset()
         assert demo.id is not None
         return [p.Saved(demo_id=demo.id, steps=demo.length)]
@@ -184,11 +225,23 @@ class TeleopSession:
     def _on_discard(self, message: p.DiscardMessage) -> list[Any]:
         if self.recorder is None or self.state == "idle":
             raise SessionError("there is no take to discard")
-        self.recorder.discard()
+        replies: list[Any] = [p.Discarded()]
+        try:
+            self.recorder.discard()
+        except Exception as error:
+            # The operator threw the take away: it ends here whatever the storage says (the
+            # library removes the row before the partial file, so keeping the take would
+            # leave one that can be neither saved nor discarded). Say what was left behind.
+            log.warning("teleop: discarding demo %s failed: %s", self.recorder.demo_id, error)
+            replies.append(
+                p.Error(message=f"the take was discarded, but removing its files failed: {error}", about="discard")
+            )
         self.recorder = None
         self.state = "idle"
+        self.paused_reason = None
+        self._clear_storage_error()
         self._reset()
-        return [p.Discarded()]
+        return replies
 
     # -- stepping ------------------------------------------------------------------------
     def _input_status(self, now: float) -> tuple[bool, bool, bool]:
@@ -207,12 +260,10 @@ class TeleopSession:
         """One control step: apply the latest input, step the env, render the view."""
         now = self.clock()
         fresh, held, connected = self._input_status(now)
-        if self.state == "recording" and not connected and self.latest is not None:
-            self.state = "paused"  # the pad went away: hold everything until it is back
-            self._paused_since = now
-        elif self.state == "paused" and connected:
-            self.state = "recording"
-            self._paused_for += now - self._paused_since
+        self._pad_lost = not connected and self.latest is not None
+        if self.storage_error is not None and now >= self._storage_retry_at:
+            self._retry_flush(now)
+        self._update_pause(now)
         moving = self.state in ("idle", "recording") and not self.episode_over
         if moving:
             if fresh and held and connected and self.latest is not None:
@@ -223,6 +274,66 @@ class TeleopSession:
             self._step(now)
         return self._telemetry(now, fresh, held, connected), self._frame(now)
 
+    def _update_pause(self, now: float) -> None:
+        """Pause a take while it cannot go on (no pad, or no storage); resume when it can."""
+        if self.state not in ("recording", "paused"):
+            return
+        # Storage first: a pad plugged back in does not make the take writable again.
+        reason: p.PauseReason | None = (
+            "storage" if self.storage_error is not None else "gamepad" if self._pad_lost else None
+        )
+        if reason is not None and self.state == "recording":
+            self.state = "paused"  # hold everything: nothing moves, nothing more is recorded
+            self._paused_since = now
+        elif reason is None and self.state == "paused":
+            self.state = "recording"
+            self._paused_for += now - self._paused_since
+        self.paused_reason = reason
+
+    def _storage_failed(self, now: float, error: Exception) -> None:
+        first = self.storage_error is None
+        self.storage_error = str(error)
+        self._storage_retry_at = now + STORAGE_RETRY_S
+        if not first:
+            log.debug("teleop: flushing demo %s failed again: %s", self._demo_id(), error)
+            return
+        log.warning(
+            "teleop: flushing demo %s failed (%s); the take is paused, nothing recorded is lost, retrying every %.0f s",
+            self._demo_id(),
+            error,
+            STORAGE_RETRY_S,
+        )
+        self._outbox.append(
+            p.Error(
+                message=(
+                    f"The take is paused: saving it failed ({error}). Nothing recorded is lost; "
+                    "it resumes when the data folder can be written again."
+                ),
+                about="flush",
+            )
+        )
+
+    def _retry_flush(self, now: float) -> None:
+        if self.recorder is None:
+            self._clear_storage_error()
+            return
+        try:
+            self.recorder.flush()
+        except Exception as error:
+            self._storage_failed(now, error)
+            return
+        log.info(
+            "teleop: demo %s flushed again; the take goes on (%d steps kept)", self._demo_id(), self.recorder.length
+        )
+        self._clear_storage_error()
+
+    def _clear_storage_error(self) -> None:
+        self.storage_error = None
+        self._storage_retry_at = 0.0
+
+    def _demo_id(self) -> int | None:
+        return self.recorder.demo_id if self.recorder is not None else None
+
     def _step(self, now: float) -> None:
         action = np.array(self.action, dtype=np.float32)
         self.obs, self.reward, terminated, truncated, self.info = self.env.step(action)
@@ -230,21 +341,29 @@ class TeleopSession:
         self.step_count += 1
         if self.state == "recording" and self.recorder is not None:
             raw = self._raw_input()
-            self.recorder.add_step(
-                action,
-                self.obs,
-                self.reward,
-                self.info,
-                terminal=terminated,
-                operator_input=raw,
-                timestamp=self._take_time(now),
-            )
+            try:
+                self.recorder.add_step(
+                    action,
+                    self.obs,
+                    self.reward,
+                    self.info,
+                    terminal=terminated,
+                    operator_input=raw,
+                    timestamp=self._take_time(now),
+                )
+            except FlushError as error:  # the step is kept; the take pauses until it can be written
+                self._storage_failed(now, error)
         if terminated or truncated:
             if self.state == "recording":
                 self.state = "stopped"  # the take is over: the operator saves or discards it
                 self.episode_over = True
             else:
                 self._reset()  # free driving: start again
+        elif self.storage_error is not None:
+            # A flush that just failed pauses at once (this step's telemetry says so). This
+            # step was recorded, so the pause starts where the next one would have been:
+            # the take's clock goes on from there when it resumes, one step later.
+            self._update_pause(now + self.env.config.control_dt_s)
 
     def _raw_input(self) -> list[float]:
         latest = self.latest
@@ -267,6 +386,8 @@ class TeleopSession:
             steps=recorder.length if recorder else 0,
             duration_s=recorder.duration_s if recorder else 0.0,
             demo_id=recorder.demo_id if recorder else None,
+            paused_reason=self.paused_reason if self.state == "paused" else None,
+            storage_error=self.storage_error if recorder else None,
         )
         return p.Telemetry(
             step=self.step_count,

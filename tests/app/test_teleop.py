@@ -2,20 +2,28 @@
 
 from __future__ import annotations
 
+import itertools
 import json
+import logging
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
+from app import demo_files
 from app.api.main import create_app
+from app.core.config import Settings
+from app.library import NotFoundError
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping, apply_deadzone, rate_limited, target_action
 from app.teleop.session import FRAME_HEIGHT, FRAME_WIDTH, SessionError, TeleopSession
 
 FORWARD = [0.0, -1.0, 0.0, 0.0]  # left stick pushed up
 DEADMAN = [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]  # LB held
+SLOW = [0.0, -0.3, 0.0, 0.0]  # long takes that stay far from the subject
 
 
 class FakeClock:
@@ -46,6 +54,36 @@ def drive(session, steps: int, axes=FORWARD, buttons=DEADMAN, connected=True, so
         session.clock_.now += 1 / 30
         telemetry, _ = session.tick()
     return telemetry
+
+
+def drive_until(session, condition: Callable[[p.Telemetry], bool], limit: int, axes=SLOW) -> p.Telemetry:
+    """Drive step by step until `condition(telemetry)` holds; fail after `limit` steps."""
+    for _ in range(limit):
+        telemetry = drive(session, 1, axes=axes)
+        if condition(telemetry):
+            return telemetry
+    raise AssertionError(f"not within {limit} steps; last telemetry: {telemetry.recording}")
+
+
+@contextmanager
+def unwritable_demos(settings: Settings) -> Iterator[None]:
+    """The data folder's `demos` folder made unwritable for real, then given back.
+
+    Tests run as root, so chmod would not stop a write: a regular file takes the folder's
+    place (a write then fails with "File exists" or "Not a directory") until the block ends.
+    """
+    demos = settings.demos_dir
+    aside = demos.with_name("demos-aside")
+    moved = demos.is_dir()
+    if moved:
+        demos.rename(aside)
+    demos.write_text("a file where the demos folder should be")
+    try:
+        yield
+    finally:
+        demos.unlink()
+        if moved:
+            aside.rename(demos)
 
 
 def test_mapping_deadzone_and_smoothing():
@@ -119,11 +157,76 @@ def test_unplugging_the_gamepad_pauses_the_take_and_loses_nothing(session, studi
     drive(session, 20)
     paused = drive(session, 10, connected=False)
     assert paused.recording.state == "paused" and paused.recording.steps == 20 and paused.step == 20
+    assert paused.recording.paused_reason == "gamepad" and paused.recording.storage_error is None
     resumed = drive(session, 10)
     assert resumed.recording.state == "recording" and resumed.recording.steps == 30
     assert resumed.recording.duration_s == pytest.approx(30 / 30, abs=0.01)  # paused time not counted
     (saved,) = session.handle(p.SaveMessage())
     assert studio.library.get(saved.demo_id).length == 30
+
+
+def test_a_failed_flush_pauses_the_take_until_storage_is_back_and_loses_nothing(session, studio, caplog):
+    session.handle(p.RecordMessage(operator="ana"))
+    drive(session, 30, axes=SLOW)  # the first flush: the demos folder exists
+    demo_id = session.recorder.demo_id
+    with unwritable_demos(studio.settings), caplog.at_level(logging.WARNING, logger="app.teleop.session"):
+        paused = drive(session, 30, axes=SLOW)  # step 60's flush fails
+        (error,) = session.pop_messages()
+        assert error.type == "error" and error.about == "flush" and "demos" in error.message
+        assert "Nothing recorded is lost" in error.message
+        assert any("demos" in record.getMessage() for record in caplog.records)  # logged with the reason
+        recording = paused.recording
+        assert (recording.state, recording.paused_reason, recording.steps, paused.step) == ("paused", "storage", 60, 60)
+        assert "demos" in recording.storage_error
+        still = drive(session, 90, axes=SLOW)  # 3 s of retries on the session's clock: all fail
+        assert (still.recording.state, still.recording.paused_reason, still.recording.steps, still.step) == (
+            "paused",
+            "storage",
+            60,
+            60,
+        )
+        assert session.pop_messages() == []  # told once, not at every retry
+    resumed = drive_until(session, lambda t: t.recording.state == "recording", limit=32)  # the next retry
+    assert resumed.recording.paused_reason is None and resumed.recording.storage_error is None
+    flushed = demo_files.decode(studio.library.storage.read_bytes(studio.library.partial_key(demo_id)))
+    assert len(flushed) == 60  # the retry wrote every step kept in memory
+    after = drive(session, 30, axes=SLOW)
+    assert after.recording.steps == resumed.recording.steps + 30 and after.step == after.recording.steps
+    assert after.recording.duration_s == pytest.approx(after.recording.steps / 30, abs=0.01)  # pause not counted
+    (saved,) = session.handle(p.SaveMessage())
+    assert saved.steps == after.recording.steps
+    assert len(studio.library.load(studio.library.get(saved.demo_id))) == after.recording.steps
+
+
+def test_a_take_that_cannot_be_written_can_still_be_stopped_saved_or_discarded(session, studio):
+    session.handle(p.RecordMessage())
+    drive(session, 30, axes=SLOW)
+    with unwritable_demos(studio.settings):
+        assert drive(session, 30, axes=SLOW).recording.paused_reason == "storage"
+        session.handle(p.StopMessage())
+        with pytest.raises(Exception, match="demos"):  # the route answers `error`; the take stays
+            session.handle(p.SaveMessage(tags=["kept"]))
+        stopped = drive(session, 5, axes=SLOW)
+        assert (stopped.recording.state, stopped.recording.steps, stopped.recording.paused_reason) == (
+            "stopped",
+            60,
+            None,
+        )
+    (saved,) = session.handle(p.SaveMessage(tags=["kept"]))  # writable again: the same take saves whole
+    assert studio.library.get(saved.demo_id).length == 60
+
+    session.handle(p.RecordMessage())
+    with unwritable_demos(studio.settings):
+        drive(session, 30, axes=SLOW)  # its first flush fails
+        demo_id = session.recorder.demo_id
+        replies = session.handle(p.DiscardMessage())
+        assert replies[0].type == "discarded"  # gone, whatever the storage says (an `error` may follow)
+        idle = drive(session, 1, axes=SLOW)
+        assert (idle.recording.state, idle.recording.storage_error) == ("idle", None)
+    with pytest.raises(NotFoundError):
+        studio.library.get(demo_id)
+    session.handle(p.RecordMessage())  # the next take records as usual
+    assert drive(session, 31, axes=SLOW).recording.steps == 31
 
 
 def test_the_episode_ending_stops_the_take(session):
@@ -160,6 +263,21 @@ def test_closing_mid_take_keeps_an_incomplete_demo(studio):
     assert studio.library.keep_incomplete(demo_id).length == 40
 
 
+def test_closing_while_the_take_cannot_be_written_keeps_what_was_flushed(studio):
+    clock = FakeClock()
+    session = TeleopSession(studio.library, clock=clock)
+    session.clock_ = clock
+    session.handle(p.RecordMessage())
+    drive(session, 40, axes=SLOW)  # flushed at 30
+    demo_id = session.recorder.demo_id
+    with unwritable_demos(studio.settings):
+        session.close()  # the tab went away: the last flush fails, the robot is freed all the same
+    assert session._env is None
+    demo = studio.library.get(demo_id)
+    assert demo.status == "incomplete" and demo.length == 30
+    assert studio.library.keep_incomplete(demo_id).length == 30
+
+
 # -- the WebSocket ------------------------------------------------------------------------
 
 
@@ -169,7 +287,9 @@ def app_client(settings):
         yield client
 
 
-def next_of(ws, kind: str, limit: int = 200) -> dict:
+def next_of(ws, kind: str, limit: int = 5000) -> dict:
+    """The next text message of type `kind`; a budget of messages (at 30 Hz, telemetry and
+    frames come about 60 a second), not of seconds, so a busy machine does not fail it."""
     for _ in range(limit):
         message = ws.receive()
         if message.get("text") is not None:
@@ -177,6 +297,91 @@ def next_of(ws, kind: str, limit: int = 200) -> dict:
             if body["type"] == kind:
                 return body
     raise AssertionError(f"no {kind} message")
+
+
+_pings = itertools.count(1)
+
+
+def read_until(ws, condition: Callable[[dict], bool], rounds: int = 20_000) -> tuple[list[dict], int]:
+    """The server's text messages up to the first that satisfies `condition`, and how many
+    binary frames came meanwhile.
+
+    A ping is always in flight and its pong ends a round, so a ticker that died makes the
+    test fail after `rounds` pongs instead of hanging on a socket that has gone quiet.
+    """
+    seen: list[dict] = []
+    frames = 0
+    for _ in range(rounds):
+        t = float(next(_pings))
+        ws.send_text(json.dumps({"type": "ping", "t": t}))
+        while True:
+            message = ws.receive()
+            if message.get("bytes") is not None:
+                frames += 1
+                continue
+            body = json.loads(message["text"])
+            if body["type"] == "pong":
+                if body["t"] == t:
+                    break
+                continue  # the pong of an earlier call's last round
+            seen.append(body)
+            if condition(body):
+                return seen, frames
+    raise AssertionError(f"no such message; the last ones: {[m['type'] for m in seen[-5:]]}")
+
+
+def is_telemetry(condition: Callable[[dict], bool]) -> Callable[[dict], bool]:
+    return lambda body: body["type"] == "telemetry" and condition(body["recording"])
+
+
+def test_websocket_a_failed_flush_is_told_paused_and_resumed_with_nothing_lost(settings):
+    settings = settings.model_copy(update={"recorder_flush_steps": 10})  # flushes every third of a second
+    with TestClient(create_app(settings)) as client, client.websocket_connect("/ws/teleop") as ws:
+        assert ws.receive_json()["type"] == "hello"
+        ws.send_text(json.dumps({"type": "record", "operator": "ana"}))
+        read_until(ws, is_telemetry(lambda r: r["steps"] >= 10))  # the first flush made the demos folder
+        with unwritable_demos(settings):
+            seen, _ = read_until(ws, lambda body: body["type"] == "error")
+            error = seen[-1]
+            assert error["about"] == "flush" and "demos" in error["message"]
+            paused_at = read_until(ws, is_telemetry(lambda r: r["paused_reason"] == "storage"))[0][-1]["recording"]
+            assert paused_at["state"] == "paused" and "demos" in paused_at["storage_error"]
+            later, frames = [], 0
+            for _ in range(15):
+                seen, new_frames = read_until(ws, lambda body: body["type"] == "telemetry")
+                later.append(seen[-1]["recording"])
+                frames += new_frames
+            assert all(r["state"] == "paused" for r in later) and frames >= 14  # telemetry and frames go on
+            assert {r["steps"] for r in later} == {paused_at["steps"]}  # and nothing more is recorded
+        resumed, _ = read_until(ws, is_telemetry(lambda r: r["state"] == "recording"))
+        assert resumed[-1]["recording"]["paused_reason"] is None and resumed[-1]["recording"]["storage_error"] is None
+        read_until(ws, is_telemetry(lambda r: r["steps"] >= paused_at["steps"] + 15))  # recording again
+        ws.send_text(json.dumps({"type": "stop"}))
+        stopped = read_until(ws, is_telemetry(lambda r: r["state"] == "stopped"))[0][-1]["recording"]
+        ws.send_text(json.dumps({"type": "save", "tags": [], "notes": "", "rating": None}))
+        saved = read_until(ws, lambda body: body["type"] == "saved")[0][-1]
+        assert saved["steps"] == stopped["steps"] >= paused_at["steps"] + 15  # before and after the outage
+        library = client.app.state.studio.library
+        assert len(library.load(library.get(saved["demo_id"]))) == stopped["steps"]
+
+
+def test_websocket_a_failing_step_is_reported_and_the_ticker_goes_on(app_client, monkeypatch):
+    real_tick = TeleopSession.tick
+    calls = itertools.count()
+
+    def tick_that_fails_once(self):
+        if next(calls) == 5:
+            raise RuntimeError("the renderer fell over")
+        return real_tick(self)
+
+    monkeypatch.setattr(TeleopSession, "tick", tick_that_fails_once)
+    with app_client.websocket_connect("/ws/teleop") as ws:
+        assert ws.receive_json()["type"] == "hello"
+        seen, _ = read_until(ws, lambda body: body["type"] == "error")
+        assert seen[-1]["about"] == "tick" and "the renderer fell over" in seen[-1]["message"]
+        read_until(ws, lambda body: body["type"] == "telemetry")
+        seen, frames = read_until(ws, lambda body: body["type"] == "telemetry")
+        assert frames == 1 and [body["type"] for body in seen] == ["telemetry"]  # the ticker goes on
 
 
 def test_websocket_hello_telemetry_and_frames(app_client):
@@ -236,13 +441,13 @@ def test_a_second_tab_is_told_the_studio_is_busy(app_client):
             assert error["type"] == "error" and "studio busy" in error["message"] and error["about"] == "connect"
             assert closing(second)["code"] == p.CLOSE_BUSY
     # Free once the first tab has gone (its session closes a moment after the socket).
-    for _ in range(50):
+    deadline = time.monotonic() + 60  # a busy machine closes the session later
+    while True:
         with app_client.websocket_connect("/ws/teleop") as again:
             if again.receive_json()["type"] == "hello":
                 break
+        assert time.monotonic() < deadline, "the studio stayed busy after the first tab left"
         time.sleep(0.1)
-    else:
-        raise AssertionError("the studio stayed busy after the first tab left")
 
 
 def test_every_message_type_serialises_and_parses_back():

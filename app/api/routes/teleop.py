@@ -5,11 +5,15 @@ One teleop session at a time (one robot, one operator): a second tab is told
 session steps at 30 Hz on the server's clock, in one worker thread of its own so that
 the event loop never waits for physics or rendering, and so that input, commands and
 steps are applied in order.
+
+The ticker never dies silently: a step that raises is logged and reported to the client
+(an `error` with `about: "tick"`), and the ticker tries again after `TICK_ERROR_BACKOFF_S`.
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
@@ -25,6 +29,11 @@ if TYPE_CHECKING:
     from app.teleop.session import TeleopSession
 
 router = APIRouter(tags=["teleop"])
+log = logging.getLogger(__name__)
+
+TICK_ERROR_BACKOFF_S = 1.0
+"""After a step that raised, wait this long before the next (seconds): a step that keeps
+failing is retried once a second, not in a tight loop at 30 Hz."""
 
 
 class TeleopHub:
@@ -83,7 +92,10 @@ async def teleop(websocket: WebSocket) -> None:
         # shield the clean-up so that a take in progress is kept and the robot is freed.
         with anyio.CancelScope(shield=True):
             if session is not None:
-                await loop.run_in_executor(worker, session.close)
+                try:
+                    await loop.run_in_executor(worker, session.close)
+                except Exception:  # the robot must be freed all the same
+                    log.exception("teleop: closing the session failed")
         worker.shutdown(wait=False)
         hub.release()
 
@@ -124,10 +136,31 @@ async def _tick_forever(
     loop = asyncio.get_running_loop()
     period = 1.0 / session.env.config.control_hz
     next_tick = loop.time()
+    failing: str | None = None  # the error of the steps failing in a row: logged and told once
     while True:
-        telemetry, frame = await loop.run_in_executor(worker, session.tick)
-        if hub.on_tick is not None:
-            hub.on_tick(session)
+        telemetry: p.Telemetry | None = None
+        try:
+            telemetry, frame = await loop.run_in_executor(worker, session.tick)
+            if hub.on_tick is not None:
+                hub.on_tick(session)
+        except Exception as error:
+            reason = f"{type(error).__name__}: {error}"
+            if reason != failing:
+                log.exception("teleop: a control step failed; trying again every %.0f s", TICK_ERROR_BACKOFF_S)
+                await _send(websocket, p.Error(message=f"a control step failed: {reason}", about="tick"))
+            failing = reason
+        else:
+            if failing is not None:
+                log.info("teleop: control steps work again")
+            failing = None
+        # The session's own notices (a failed flush): read after the step that made them,
+        # in this loop only, so the worker thread never appends while this reads.
+        for notice in session.pop_messages():
+            await _send(websocket, notice)
+        if telemetry is None:
+            await asyncio.sleep(TICK_ERROR_BACKOFF_S)
+            next_tick = loop.time()
+            continue
         await websocket.send_text(telemetry.model_dump_json())
         await websocket.send_bytes(frame)
         next_tick += period

@@ -78,6 +78,11 @@ export function CapturePage() {
           Gamepad disconnected — recording paused, nothing is lost. Reconnect to resume.
         </div>
       )}
+      {connected && state.storageProblem && (
+        <div class="banner banner-lost" role="alert" data-testid="storage-paused">
+          {state.storageProblem}
+        </div>
+      )}
       {state.interrupted && (
         <div class="banner banner-lost" role="alert" data-testid="take-interrupted">
           {state.interrupted} <a href="#/library">Open the Library</a>
@@ -99,7 +104,11 @@ export function CapturePage() {
               >
                 REC {(recording?.duration_s ?? 0).toFixed(1)} s
               </span>
-              <span class={`rec-state ${recording?.state ?? ""}`} data-testid="recording-state">
+              <span
+                class={`rec-state ${recording?.state ?? ""}`}
+                data-testid="recording-state"
+                title={recording?.paused_reason === "storage" ? "paused: the take cannot be written to the data folder" : undefined}
+              >
                 {recording?.state ?? (connected ? "idle" : "offline")}
               </span>
             </div>

@@ -6,8 +6,10 @@ import { INITIAL_TRACKING, type PadTracking, decideInput, sameInput, trackPad } 
 import { type DriveKey, driveKeyOf, isEditableTarget, keysToAxes } from "./keyboard";
 import {
   type ClientMessage,
+  type ErrorMessage,
   type Hello,
   type InputState,
+  type RecordingTelemetry,
   type ServerMessage,
   type Telemetry,
   encodeInput,
@@ -49,10 +51,42 @@ export interface TeleopState {
   pending: "save" | "discard" | null;
   /** The connection dropped during a take (the server kept it as an incomplete demo). */
   interrupted: string | null;
+  /** The take cannot be written to storage (from telemetry): shown until a retry succeeds. */
+  storageProblem: string | null;
 }
 
 export const INTERRUPTED_TEXT =
   "The connection dropped during a take: the server kept it as an incomplete demo. Keep or discard it in the Library (status: incomplete).";
+
+/**
+ * The banner while the server cannot write the take (docs/protocol.md, "Recording
+ * states"), or null. Read from every telemetry message, so it shows as soon as the
+ * take pauses for storage and goes the moment a retried flush succeeds.
+ */
+export function storageProblemText(recording: RecordingTelemetry | null | undefined): string | null {
+  if (!recording) return null;
+  const reason = recording.storage_error || "the data folder cannot be written";
+  if (recording.state === "paused" && recording.paused_reason === "storage") {
+    return `The take is paused: saving it failed (${reason}). Nothing recorded is lost; it resumes when the data folder can be written again.`;
+  }
+  if (recording.state === "stopped" && recording.storage_error) {
+    return `The take is stopped but not written yet: saving it failed (${reason}). Nothing recorded is lost; save it once the data folder can be written again.`;
+  }
+  return null;
+}
+
+/** What the notice under the take's buttons says for an `error`, or null when a banner says it. */
+export function errorNoticeText(message: ErrorMessage): string | null {
+  switch (message.about) {
+    case "connect": // the busy banner
+    case "flush": // the storage banner, from telemetry (it also knows when the take resumes)
+      return null;
+    case "save":
+      return `Save failed: ${message.message.replace(/^save failed:\s*/i, "")}`;
+    default:
+      return message.message;
+  }
+}
 /** Input display refreshes at most this often (a moving stick changes every poll). */
 const DISPLAY_PERIOD_MS = 33;
 
@@ -73,6 +107,7 @@ export class TeleopClient {
     error: null,
     pending: null,
     interrupted: null,
+    storageProblem: null,
   };
   private lastDisplayAt = 0;
   private readonly listeners = new Set<Listener>();
@@ -174,14 +209,14 @@ export class TeleopClient {
   private receive(message: ServerMessage): void {
     switch (message.type) {
       case "hello":
-        this.update({ hello: message, telemetry: null });
+        this.update({ hello: message, telemetry: null, storageProblem: null });
         break;
       case "telemetry": {
         const now = performance.now();
         const { x, y, area, visible } = message.framing;
         this.history.push({ at: now, x, y, area, visible });
         while (this.history.length > 0 && (this.history[0]?.at ?? now) < now - HISTORY_MS) this.history.shift();
-        this.update({ telemetry: message });
+        this.update({ telemetry: message, storageProblem: storageProblemText(message.recording) });
         break;
       }
       case "saved":
@@ -191,9 +226,8 @@ export class TeleopClient {
         this.update({ saveStatus: "Take discarded", error: null, pending: null });
         break;
       case "error": {
-        if (message.about === "connect") break; // the busy banner says it
-        const text = message.about === "save" ? `Save failed: ${message.message.replace(/^save failed:\s*/i, "")}` : message.message;
-        this.update({ error: text, pending: null });
+        const text = errorNoticeText(message);
+        if (text !== null) this.update({ error: text, pending: null });
         break;
       }
       case "pong":

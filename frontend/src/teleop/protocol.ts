@@ -26,6 +26,8 @@ export const TASKS = ["base", "full"] as const;
 export type Task = (typeof TASKS)[number];
 export type InputSource = "gamepad" | "keyboard";
 export type RecordingState = "idle" | "recording" | "paused" | "stopped";
+/** Why a take is paused: the gamepad was unplugged, or the take cannot be written to storage. */
+export type PauseReason = "gamepad" | "storage";
 
 // -- client to server ---------------------------------------------------------------
 
@@ -104,8 +106,18 @@ export interface Telemetry {
   reward: number;
   reward_terms: Record<string, number>;
   outcome: string | null;
-  recording: { state: RecordingState; steps: number; duration_s: number; demo_id: number | null };
+  recording: RecordingTelemetry;
   input: { fresh: boolean; deadman: boolean; connected: boolean; t: number | null; source: string };
+}
+export interface RecordingTelemetry {
+  state: RecordingState;
+  steps: number;
+  duration_s: number;
+  demo_id: number | null;
+  /** While paused: "storage" (resumes by itself once the take can be written) or "gamepad". */
+  paused_reason: PauseReason | null;
+  /** Why the take cannot be written, until a retry succeeds; null while storage is fine. */
+  storage_error: string | null;
 }
 export interface Saved {
   type: "saved";
@@ -118,6 +130,10 @@ export interface Discarded {
 export interface ErrorMessage {
   type: "error";
   message: string;
+  /**
+   * The client message type that caused it, or what the server was doing: "connect"
+   * (studio busy), "flush" (the take could not be written: it pauses), "tick" (a step failed).
+   */
   about: string | null;
 }
 export interface Pong {
