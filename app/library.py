@@ -3,6 +3,11 @@
 Invariants a user relies on:
 - a saved demo's file is written (atomically) before its row says `saved`, and the row
   holds the file's sha256;
+- a save either happens whole or leaves nothing: a new demo's row is committed in the
+  transaction that wrote its file, so a failed write (`StorageError`) leaves no row and
+  no file;
+- tags are created race-free: requests adding the same new tag at once all succeed, and
+  the tag exists once (see `_tag_ids`);
 - a demo in the trash can be restored; only an explicit purge deletes, and never a demo
   that a dataset version contains;
 - a recording in progress has a row (`recording`) and a partial file flushed every
@@ -15,14 +20,17 @@ Files go through the studio's storage (`app.storage`): key `demos/demo-<id>.npz`
 
 from __future__ import annotations
 
+import logging
 import os
 import socket
 import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path, PurePosixPath
 
-from sqlalchemy import func
-from sqlmodel import Session, col, select
+from sqlalchemy import delete, func
+from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.sql import Executable
+from sqlmodel import Session, SQLModel, col, select
 
 from app import demo_files, outliers
 from app.core.db import Database
@@ -40,7 +48,9 @@ from app.models import (
     utc_now,
 )
 from app.quality import compute_quality
-from app.storage import Storage, storage_from_settings
+from app.storage import Storage, StorageError, storage_from_settings
+
+log = logging.getLogger("dolly.library")
 
 INTERRUPTED_TAG = "interrupted"
 """Tag given to a kept incomplete recording."""
@@ -111,7 +121,14 @@ class DemoLibrary:
         rating: int | None = None,
         notes: str = "",
     ) -> Demo:
-        """Save a finished demonstration as a new demo (file first, then the row)."""
+        """Save a finished demonstration as a new demo, whole or not at all.
+
+        One transaction inserts the row (its id names the file), writes the file and marks
+        the row saved: no other session sees the row before its file is written, and when
+        the write fails (`StorageError`) the transaction is rolled back: no row, no file.
+        """
+        quality = compute_quality(demonstration, task)
+        content = demo_files.encode(demonstration)  # both before the transaction: SQLite's write lock is held briefly
         with self.db.session() as session:
             demo = Demo(
                 task=task,
@@ -123,10 +140,12 @@ class DemoLibrary:
                 notes=notes,
             )
             session.add(demo)
-            session.commit()
+            session.flush()  # assigns the id; nothing is committed yet
             assert demo.id is not None
             demo_id = demo.id
-        return self._finalise(demo_id, demonstration, tags, rating, notes)
+            self._save(session, demo, quality.model_dump(), content, tags, rating, notes)
+        self.refresh_outliers(task)
+        return self.get(demo_id)
 
     def begin_recording(self, task: str, start: str, operator: str, source: DemoSource) -> Demo:
         with self.db.session() as session:
@@ -171,27 +190,60 @@ class DemoLibrary:
     def _finalise(
         self, demo_id: int, demonstration: Demonstration, tags: Sequence[str], rating: int | None, notes: str
     ) -> Demo:
-        key = self.final_key(demo_id)
+        """Save a recording whose row exists (recording or incomplete); on failure the row
+        stays as it was, with its partial file, to be saved again or kept later."""
         with self.db.session() as session:
-            demo = self._get(session, demo_id)
+            demo = self._get(session, demo_id, lock=True)
             quality = compute_quality(demonstration, demo.task)
-            sha, size = self._store(key, demonstration)
-            for name, value in quality.model_dump().items():
+            self._save(session, demo, quality.model_dump(), demo_files.encode(demonstration), tags, rating, notes)
+            task = demo.task
+        self.storage.delete(self.partial_key(demo_id))
+        self.refresh_outliers(task)
+        return self.get(demo_id)
+
+    def _save(
+        self,
+        session: Session,
+        demo: Demo,
+        quality: dict[str, object],
+        content: bytes,
+        tags: Sequence[str],
+        rating: int | None,
+        notes: str,
+    ) -> None:
+        """Write the demo's final file, then mark its row saved and commit `session`.
+
+        Should anything fail once the file is written (the tags, the commit), the
+        transaction is rolled back and the file removed again, so a row never says saved
+        without its file and a row that was never committed leaves no file behind.
+        """
+        assert demo.id is not None
+        key = self.final_key(demo.id)
+        self.storage.write_bytes(key, content)
+        try:
+            for name, value in quality.items():
                 setattr(demo, name, value)
             demo.file_path = key
-            demo.sha256, demo.size_bytes = sha, size
+            demo.sha256, demo.size_bytes = demo_files.sha256_of(content), len(content)
             demo.status = DemoStatus.saved.value
             demo.rating = rating if rating is not None else demo.rating
             demo.notes = notes or demo.notes
             demo.recorder_pid = demo.recorder_host = None
             demo.updated_at = utc_now()
-            self._set_tags(session, demo, [*(t.name for t in demo.tags), *tags])
             session.add(demo)
+            self._link_tags(session, [demo.id], self._tag_ids(session, tags))
             session.commit()
-            task = demo.task
-        self.storage.delete(self.partial_key(demo_id))
-        self.refresh_outliers(task)
-        return self.get(demo_id)
+        except BaseException:
+            self._delete_quietly(key)  # the session's end rolls the transaction back
+            raise
+
+    def _delete_quietly(self, key: str) -> None:
+        """Remove a blob while cleaning up after an error: that first error is the one to
+        report, so a failure here is only logged."""
+        try:
+            self.storage.delete(key)
+        except Exception:
+            log.exception("could not remove %s while cleaning up after a failed save", key)
 
     def discard_recording(self, demo_id: int) -> None:
         """Throw away a recording in progress or an incomplete one: row and partial file."""
@@ -248,14 +300,21 @@ class DemoLibrary:
         """Validate a whole imitation-format upload, then save each trajectory as a demo.
 
         Nothing is written before the upload passed validation; if saving fails part
-        way, the demos saved so far are removed again.
+        way (a `StorageError`, say), the demos saved so far are removed again, so a failed
+        import leaves no row and no file.
         """
         from app.imports import UploadLimits, read_upload
 
-        self.data_dir.mkdir(parents=True, exist_ok=True)
         limits = UploadLimits(max_bytes=self.db.settings.max_upload_bytes)
-        with tempfile.TemporaryDirectory(dir=self.data_dir, prefix=".import-") as work:
-            task_name, demonstrations = read_upload(content, task, limits, Path(work))
+        try:
+            # Unpacked in the data folder (hidden, never a storage key): an upload may be
+            # large, and /tmp may be a small RAM disk.
+            self.data_dir.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=self.data_dir, prefix=".import-") as work:
+                task_name, demonstrations = read_upload(content, task, limits, Path(work))
+        except OSError as error:  # read_upload turns the upload's own faults into UploadError
+            where = f"the folder {self.data_dir}"
+            raise StorageError("a scratch folder for the upload", where, error, action="unpack") from error
         created: list[int] = []
         try:
             for demonstration in demonstrations:
@@ -277,17 +336,20 @@ class DemoLibrary:
         return task_name, created
 
     def _delete_for_good(self, demo_id: int) -> None:
+        """Undo a save during an import's clean-up (which must not hide the import's error)."""
         with self.db.session() as session:
             demo = session.get(Demo, demo_id)
             if demo is not None:
                 session.delete(demo)
                 session.commit()
-        self.storage.delete(self.final_key(demo_id))
-        self.storage.delete(self.partial_key(demo_id))
+        self._delete_quietly(self.final_key(demo_id))
+        self._delete_quietly(self.partial_key(demo_id))
 
     # -- reading ------------------------------------------------------------------------
-    def _get(self, session: Session, demo_id: int) -> Demo:
-        demo = session.get(Demo, demo_id)
+    def _get(self, session: Session, demo_id: int, lock: bool = False) -> Demo:
+        """The demo, or NotFoundError; `lock` takes its row lock on PostgreSQL (`_tag_ids`
+        says why; SQLite has one writer at a time and ignores it)."""
+        demo = session.get(Demo, demo_id, with_for_update=lock)
         if demo is None:
             raise NotFoundError(f"no demo {demo_id}")
         return demo
@@ -339,18 +401,66 @@ class DemoLibrary:
             set_committed_value(demo, "tags", by_demo.get(demo.id, []))
 
     # -- curation -----------------------------------------------------------------------
-    def _set_tags(self, session: Session, demo: Demo, names: Iterable[str]) -> None:
+    def _insert_new(
+        self, session: Session, model: type[SQLModel], rows: list[dict[str, object]], unique: list[str]
+    ) -> None:
+        """INSERT the rows, skipping those whose `unique` columns another row already holds.
+
+        `ON CONFLICT DO NOTHING` leaves the check to the database, which sees every
+        transaction: a row another one inserts at the same moment makes PostgreSQL wait for
+        it and then skip ours, and SQLite runs one writer at a time. A lookup first and an
+        insert after cannot see a row inserted in between (and failed with a UNIQUE error).
+        """
+        if not rows:
+            return
+        statement: Executable
+        if self.db.dialect == "postgresql":
+            statement = postgresql.insert(model).values(rows).on_conflict_do_nothing(index_elements=unique)
+        else:
+            statement = sqlite.insert(model).values(rows).on_conflict_do_nothing(index_elements=unique)
+        session.execute(statement)
+
+    def _tag_ids(self, session: Session, names: Iterable[str]) -> list[int]:
+        """The ids of the tags `names` (in that order, once each), creating the new ones.
+
+        Safe when requests add the same new tag at once. On PostgreSQL, a transaction that
+        is creating a tag holds that name until it commits, so every transaction that
+        changes tags takes its demos' row locks first (`_get(lock=True)`, `_existing`) and
+        then creates its tags in one statement in name order: all take locks in one order,
+        and none waits for another that waits for it.
+        """
         wanted = list(dict.fromkeys(names))
-        existing = {t.name: t for t in session.exec(select(Tag).where(col(Tag.name).in_(wanted))).all()}
-        for name in wanted:
-            if name not in existing:
-                existing[name] = Tag(name=name)
-                session.add(existing[name])
-        demo.tags = [existing[name] for name in wanted]
+        if not wanted:
+            return []
+        self._insert_new(session, Tag, [{"name": name} for name in sorted(wanted)], ["name"])
+        found = session.exec(select(Tag.name, Tag.id).where(col(Tag.name).in_(wanted))).all()
+        ids = {name: tag_id for name, tag_id in found if tag_id is not None}
+        return [ids[name] for name in wanted]
+
+    def _link_tags(self, session: Session, demo_ids: Sequence[int], tag_ids: Sequence[int]) -> None:
+        """Give every demo of `demo_ids` the tags of `tag_ids` (those it has already are kept)."""
+        rows: list[dict[str, object]] = [
+            {"demo_id": demo_id, "tag_id": tag_id} for demo_id in sorted(demo_ids) for tag_id in sorted(tag_ids)
+        ]
+        self._insert_new(session, DemoTagLink, rows, ["demo_id", "tag_id"])
+
+    def _set_tags(self, session: Session, demo: Demo, names: Iterable[str]) -> None:
+        """Make `names` the demo's tags: links are removed and added by statements that do
+        not depend on what this session read before (two requests setting the same list at
+        once both succeed); `demo.tags` is loaded afresh on next use."""
+        assert demo.id is not None
+        tag_ids = self._tag_ids(session, names)
+        session.execute(
+            delete(DemoTagLink)
+            .where(col(DemoTagLink.demo_id) == demo.id, col(DemoTagLink.tag_id).not_in(tag_ids))
+            .execution_options(synchronize_session=False)
+        )
+        self._link_tags(session, [demo.id], tag_ids)
+        session.expire(demo, ["tags"])
 
     def update(self, demo_id: int, changes: DemoUpdate) -> Demo:
         with self.db.session() as session:
-            demo = self._get(session, demo_id)
+            demo = self._get(session, demo_id, lock=True)
             if demo.deleted_at is not None:
                 raise ConflictError(f"demo {demo_id} is in the trash; restore it first")
             fields = changes.model_dump(exclude_unset=True)
@@ -367,13 +477,21 @@ class DemoLibrary:
         return self.get(demo_id)
 
     def bulk_tag(self, ids: Sequence[int], add: Sequence[str], remove: Sequence[str]) -> int:
+        """Remove the tags `remove`, then add `add` (a tag in both ends up on the demos)."""
         with self.db.session() as session:
-            demos = self._existing(session, ids)
+            demos = self._existing(session, ids, lock=True)
+            demo_ids = [demo.id for demo in demos if demo.id is not None]
             for demo in demos:
-                names = [t.name for t in demo.tags if t.name not in set(remove)]
-                self._set_tags(session, demo, [*names, *add])
                 demo.updated_at = utc_now()
                 session.add(demo)
+            if remove:
+                removed = select(Tag.id).where(col(Tag.name).in_(remove))
+                session.execute(
+                    delete(DemoTagLink)
+                    .where(col(DemoTagLink.demo_id).in_(demo_ids), col(DemoTagLink.tag_id).in_(removed))
+                    .execution_options(synchronize_session=False)
+                )
+            self._link_tags(session, demo_ids, self._tag_ids(session, add))
             session.commit()
             return len(demos)
 
@@ -387,10 +505,13 @@ class DemoLibrary:
             session.commit()
             return len(demos)
 
-    def _existing(self, session: Session, ids: Sequence[int]) -> list[Demo]:
-        """All the demos of `ids`, or NotFoundError naming the missing ones (nothing changes)."""
+    def _existing(self, session: Session, ids: Sequence[int], lock: bool = False) -> list[Demo]:
+        """All the demos of `ids`, or NotFoundError naming the missing ones (nothing changes).
+
+        `lock` takes their row locks on PostgreSQL, in id order (see `_tag_ids`)."""
         wanted = sorted(set(ids))
-        demos = list(session.exec(select(Demo).where(col(Demo.id).in_(wanted))).all())
+        query = select(Demo).where(col(Demo.id).in_(wanted)).order_by(col(Demo.id))
+        demos = list(session.exec(query.with_for_update() if lock else query).all())
         missing = sorted(set(wanted) - {d.id for d in demos})
         if missing:
             raise NotFoundError(f"no demos {missing}")

@@ -30,7 +30,7 @@ import tempfile
 import threading
 import uuid
 from collections.abc import Callable, Iterator
-from contextlib import AbstractContextManager, contextmanager
+from contextlib import AbstractContextManager, contextmanager, suppress
 from pathlib import Path, PureWindowsPath
 from typing import IO, TYPE_CHECKING, Any, BinaryIO, cast
 
@@ -53,6 +53,19 @@ class StorageKeyError(KeyError):
 
     def __str__(self) -> str:  # KeyError's own would print the repr of the key alone
         return f"nothing is stored at {self.key!r}" + (f" in {self.where}" if self.where else "")
+
+
+class StorageError(RuntimeError):
+    """Writing to the storage failed: a folder that cannot be written (or is not a folder),
+    a full disk, a store that refused. The server's fault, not the request's: the API
+    answers 507 Insufficient Storage with this message, which names the key, the place and
+    the reason (the OSError or S3 error, also kept as `__cause__`)."""
+
+    def __init__(self, key: str, where: str, reason: BaseException | str, action: str = "write") -> None:
+        super().__init__(f"could not {action} {key} in {where}: {reason}")
+        self.key = key
+        self.where = where
+        self.reason = reason
 
 
 def check_key(key: str) -> str:
@@ -132,7 +145,8 @@ def _copy_atomically(source: Path, target: Path) -> None:
 
 class Storage(abc.ABC):
     """Blobs by key. Every method refuses a key that could leave the storage (ValueError);
-    reading a key with nothing stored raises `StorageKeyError`."""
+    reading a key with nothing stored raises `StorageKeyError`; a write or delete that the
+    storage cannot carry out raises `StorageError`."""
 
     @abc.abstractmethod
     def describe(self) -> str:
@@ -217,8 +231,17 @@ class LocalStorage(Storage):
     def _path(self, key: str) -> Path:
         return self.root.joinpath(*check_key(key).split("/"))
 
+    @contextmanager
+    def _failed_write_is_storage_error(self, key: str, action: str = "write") -> Iterator[None]:
+        try:
+            yield
+        except OSError as error:
+            raise StorageError(key, self.describe(), error, action) from error
+
     def write_bytes(self, key: str, data: bytes) -> None:
-        write_file_atomically(self._path(key), data)
+        path = self._path(key)
+        with self._failed_write_is_storage_error(key):
+            write_file_atomically(path, data)
 
     def read_bytes(self, key: str) -> bytes:
         path = self._path(key)
@@ -239,8 +262,11 @@ class LocalStorage(Storage):
 
     def delete(self, key: str) -> None:
         path = self._path(key)
-        if not path.is_dir():
-            path.unlink(missing_ok=True)
+        if path.is_dir():
+            return
+        # Nothing stored there is no error, even when a folder on the way is a file.
+        with self._failed_write_is_storage_error(key, "delete"), suppress(FileNotFoundError, NotADirectoryError):
+            path.unlink()
 
     def list(self, prefix: str = "") -> list[str]:
         _check_prefix(prefix)
@@ -263,7 +289,10 @@ class LocalStorage(Storage):
         return path.stat().st_size
 
     def put_file(self, key: str, path: Path) -> None:
-        _copy_atomically(Path(path), self._path(key))
+        target = self._path(key)
+        # Opened first: a missing source is the caller's error (FileNotFoundError), not the storage's.
+        with Path(path).open("rb") as source, self._failed_write_is_storage_error(key):
+            replace_atomically(target, lambda out: shutil.copyfileobj(source, out, CHUNK_BYTES))
 
     def get_file(self, key: str, path: Path) -> None:
         source = self._path(key)
@@ -355,8 +384,20 @@ class S3Storage(Storage):
                 raise StorageKeyError(key, self.describe()) from error
             raise
 
+    @contextmanager
+    def _failed_write_is_storage_error(self, key: str, action: str = "write") -> Iterator[None]:
+        from boto3.exceptions import Boto3Error  # type: ignore[import-untyped]
+        from botocore.exceptions import BotoCoreError, ClientError
+
+        try:
+            yield
+        except (ClientError, BotoCoreError, Boto3Error) as error:  # Boto3Error: upload_file's S3UploadFailedError
+            raise StorageError(key, self.describe(), error, action) from error
+
     def write_bytes(self, key: str, data: bytes) -> None:
-        self.client.put_object(Bucket=self.bucket, Key=self._object(key), Body=data)
+        name = self._object(key)
+        with self._failed_write_is_storage_error(key):
+            self.client.put_object(Bucket=self.bucket, Key=name, Body=data)
 
     def read_bytes(self, key: str) -> bytes:
         with self._missing_is_key_error(key):
@@ -380,7 +421,9 @@ class S3Storage(Storage):
         return True
 
     def delete(self, key: str) -> None:
-        self.client.delete_object(Bucket=self.bucket, Key=self._object(key))
+        name = self._object(key)
+        with self._failed_write_is_storage_error(key, "delete"):
+            self.client.delete_object(Bucket=self.bucket, Key=name)
 
     def list(self, prefix: str = "") -> list[str]:
         _check_prefix(prefix)
@@ -394,13 +437,16 @@ class S3Storage(Storage):
         keys = self.list(prefix)
         for first in range(0, len(keys), 1000):  # DeleteObjects takes at most 1000 keys a call
             batch = [{"Key": self._object(key)} for key in keys[first : first + 1000]]
-            self.client.delete_objects(Bucket=self.bucket, Delete={"Objects": batch, "Quiet": True})
+            with self._failed_write_is_storage_error(prefix or "everything", "delete"):
+                self.client.delete_objects(Bucket=self.bucket, Delete={"Objects": batch, "Quiet": True})
 
     def size(self, key: str) -> int:
         return int(self._head(key)["ContentLength"])
 
     def put_file(self, key: str, path: Path) -> None:
-        self.client.upload_file(str(path), self.bucket, self._object(key))
+        name = self._object(key)
+        with self._failed_write_is_storage_error(key):
+            self.client.upload_file(str(path), self.bucket, name)
 
     def get_file(self, key: str, path: Path) -> None:
         self._download(key, Path(path))

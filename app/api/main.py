@@ -1,7 +1,13 @@
-"""The FastAPI application: `create_app(settings)` wires the services and routes."""
+"""The FastAPI application: `create_app(settings)` wires the services and routes.
+
+Errors answer JSON `{"detail": ...}` whatever raised them: the library's own (404, 409,
+422), a storage that cannot be written (507), and, as a last resort, anything else (500,
+logged with its traceback). None of them closes the client's connection.
+"""
 
 from __future__ import annotations
 
+import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -9,15 +15,54 @@ from pathlib import Path
 from fastapi import FastAPI, Request
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.api.routes import agent, datasets, demos, health, jobs, live, policies, robots, runs, teleop, viewer
 from app.core.config import Settings, get_settings
 from app.demo_files import DemoFileError
 from app.library import ConflictError, NotFoundError
 from app.robots.hub import RobotHub
+from app.storage import StorageError
 from app.studio import Studio
 
 API_VERSION = "0.1.0"
+log = logging.getLogger("dolly.api")
+
+
+class AnswerUnexpectedErrors:
+    """The last resort for an exception no handler took: a JSON 500 whose `detail` names it,
+    logged with its traceback, and the exception goes no further.
+
+    Starlette's outermost ServerErrorMiddleware would answer 500 too, but then re-raises
+    (for the server to log), and uvicorn closes the connection of any request whose app
+    raised: the client's next request on that keep-alive connection fails. Added with
+    `add_middleware`, this sits inside ServerErrorMiddleware, which then sees no exception.
+    WebSockets and lifespan events pass through untouched (their code reports its own errors).
+    """
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        response_started = False
+
+        async def send_noting_the_start(message: Message) -> None:
+            nonlocal response_started
+            response_started = response_started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_noting_the_start)
+        except Exception as error:
+            log.exception("%s %s failed", scope["method"], scope["path"])
+            if response_started:
+                raise  # part of a response is out: only closing the connection tells the client
+            cause = str(error).strip().splitlines()  # the first line: SQLAlchemy's go on with the SQL
+            detail = f"internal error: {type(error).__name__}" + (f": {cause[0]}" if cause else "")
+            await JSONResponse(status_code=500, content={"detail": detail})(scope, receive, send)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -52,6 +97,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.exception_handler(DemoFileError)
     async def _bad_file(_: Request, error: DemoFileError) -> JSONResponse:
         return JSONResponse(status_code=422, content={"detail": str(error)})
+
+    @app.exception_handler(StorageError)
+    async def _storage_failed(request: Request, error: StorageError) -> JSONResponse:
+        # The server's fault, not the request's: 507 Insufficient Storage (WebDAV's, the one
+        # status that says "could not store"), the detail naming the key, place and reason.
+        log.error("%s %s: %s", request.method, request.url.path, error, exc_info=error)
+        return JSONResponse(status_code=507, content={"detail": str(error)})
+
+    app.add_middleware(AnswerUnexpectedErrors)
 
     app.include_router(health.router, prefix="/api")
     app.include_router(demos.router, prefix="/api")

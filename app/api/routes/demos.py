@@ -60,6 +60,22 @@ class ImportResult(BaseModel):
     created: list[int]
 
 
+class ErrorDetail(BaseModel):
+    detail: str
+    """What went wrong, for the user: here the key, the place and the reason."""
+
+
+STORAGE_FAILED: dict[int | str, dict[str, Any]] = {
+    status.HTTP_507_INSUFFICIENT_STORAGE: {
+        "model": ErrorDetail,
+        "description": "Insufficient Storage: the studio could not write to its storage (a full disk, a data "
+        "folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the "
+        "reason. A save or import that fails so leaves no row and no file.",
+    }
+}
+"""The answer of the routes that write demo files (app.api.main maps `StorageError` to it)."""
+
+
 @router.get("", response_model=DemoList)
 def list_demos(studio: StudioDep, query: Annotated[DemoQuery, Query()]) -> DemoList:
     """Demos matching every filter given; `items` is one page, `total` counts them all."""
@@ -79,7 +95,7 @@ def bulk_exclude(studio: StudioDep, request: BulkExcludeRequest) -> BulkResult:
     return BulkResult(updated=studio.library.bulk_exclude(request.ids, request.excluded))
 
 
-@router.post("/import", response_model=ImportResult, status_code=status.HTTP_201_CREATED)
+@router.post("/import", response_model=ImportResult, status_code=status.HTTP_201_CREATED, responses=STORAGE_FAILED)
 async def import_demos(
     studio: StudioDep,
     request: Request,
@@ -88,7 +104,8 @@ async def import_demos(
     operator: Annotated[str, Query(max_length=64)] = "",
     tag: Annotated[list[str] | None, Query()] = None,
 ) -> ImportResult:
-    """Import an imitation dataset; it is validated whole before anything is written."""
+    """Import an imitation dataset; it is validated whole before anything is written, and an
+    import that fails part way (507 when the storage cannot be written) leaves nothing."""
     from starlette.concurrency import run_in_threadpool
 
     from app.imports import UploadError
@@ -154,19 +171,19 @@ def restore_demo(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
     return public(studio.library.restore(demo_id))
 
 
-@router.post("/{demo_id}/purge", status_code=status.HTTP_204_NO_CONTENT)
+@router.post("/{demo_id}/purge", status_code=status.HTTP_204_NO_CONTENT, responses=STORAGE_FAILED)
 def purge_demo(studio: StudioDep, demo_id: DemoId) -> None:
     """Delete a trashed demo and its file for good (refused while a dataset holds it)."""
     studio.library.purge(demo_id)
 
 
-@router.post("/{demo_id}/keep", response_model=DemoPublic)
+@router.post("/{demo_id}/keep", response_model=DemoPublic, responses=STORAGE_FAILED)
 def keep_incomplete(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
     """Save what an interrupted recording flushed before its process died."""
     return public(studio.library.keep_incomplete(demo_id))
 
 
-@router.post("/{demo_id}/discard", status_code=status.HTTP_204_NO_CONTENT)
+@router.post("/{demo_id}/discard", status_code=status.HTTP_204_NO_CONTENT, responses=STORAGE_FAILED)
 def discard_incomplete(studio: StudioDep, demo_id: DemoId) -> None:
     """Throw away an incomplete recording."""
     studio.library.discard_recording(demo_id)

@@ -89,7 +89,8 @@ export interface paths {
         put?: never;
         /**
          * Import Demos
-         * @description Import an imitation dataset; it is validated whole before anything is written.
+         * @description Import an imitation dataset; it is validated whole before anything is written, and an
+         *     import that fails part way (507 when the storage cannot be written) leaves nothing.
          */
         post: operations["import_demos_api_demos_import_post"];
         delete?: never;
@@ -1329,6 +1330,11 @@ export interface components {
             /** Relative Pct */
             relative_pct: number | null;
         };
+        /** ErrorDetail */
+        ErrorDetail: {
+            /** Detail */
+            detail: string;
+        };
         /** ErrorRow */
         ErrorRow: {
             /** Start */
@@ -1991,6 +1997,15 @@ export interface operations {
                     "application/json": components["schemas"]["HTTPValidationError"];
                 };
             };
+            /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
+            507: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
         };
     };
     get_demo_api_demos__demo_id__get: {
@@ -2183,6 +2198,15 @@ export interface operations {
                     "application/json": components["schemas"]["HTTPValidationError"];
                 };
             };
+            /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
+            507: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
         };
     };
     keep_incomplete_api_demos__demo_id__keep_post: {
@@ -2215,6 +2239,15 @@ export interface operations {
                     "application/json": components["schemas"]["HTTPValidationError"];
                 };
             };
+            /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
+            507: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
         };
     };
     discard_incomplete_api_demos__demo_id__discard_post: {
@@ -2243,6 +2276,15 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+            /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
+            507: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
         };
