@@ -11,7 +11,7 @@ UI := frontend/dist/index.html
 UI_SOURCES := $(shell find frontend/src -type f 2>/dev/null) frontend/index.html frontend/vite.config.ts \
 	frontend/tsconfig.json frontend/package.json
 
-.PHONY: run test test-python test-frontend lint format bench bench-databases openapi chromium postgres clean-venv
+.PHONY: run test test-python test-frontend test-stress lint format bench bench-databases openapi chromium postgres clean-venv
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -45,8 +45,17 @@ test: test-frontend test-python
 test-frontend: $(UI)
 	cd frontend && npm test --silent
 
+# pytest runs one worker per core (pytest-xdist), each taking whole test files, so that a
+# file's module-scoped fixtures (a running studio, a browser) are built once.
+# PYTEST_WORKERS=0 runs everything in one process.
+PYTEST_WORKERS ?= auto
 test-python: $(STAMP) $(UI) chromium postgres
-	$(BIN)/python -m pytest $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
+
+# The suite on a busy machine: `make test` three times in a row while two CPU-bound
+# processes run beside it (STRESS_RUNS, STRESS_BURNERS); prints each run's time.
+test-stress: $(STAMP) $(UI) chromium postgres
+	scripts/test-under-load
 
 # The browser tests drive Debian's Chromium (Playwright's own download fails here).
 chromium:

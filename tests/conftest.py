@@ -9,6 +9,7 @@ PostgreSQL server (tests/postgres.py), each with a fresh, migrated database.
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,17 @@ def postgres_template(postgres_server: PostgresServer) -> str:
     return f"{TEMPLATE_DATABASE}_{os.getpid()}"
 
 
+@pytest.fixture(scope="session")
+def sqlite_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A SQLite database at the newest migration, copied into each test's data folder:
+    migrating an empty database takes about half a second, copying it a few milliseconds."""
+    from app.core.db import upgrade_database
+
+    path = tmp_path_factory.mktemp("sqlite-template") / "studio.db"
+    upgrade_database(f"sqlite:///{path.as_posix()}")
+    return path
+
+
 @pytest.fixture
 def backend(request: pytest.FixtureRequest) -> str:
     """ "sqlite" or "postgresql": both for tests marked `both_databases`."""
@@ -79,8 +91,13 @@ def make_env() -> Iterator[Callable[..., DollyInEnv]]:
 
 
 @pytest.fixture
-def settings(tmp_path: Path, database_url: str | None) -> Settings:
-    return Settings(data_dir=tmp_path / "data", database_url=database_url)
+def settings(tmp_path: Path, database_url: str | None, request: pytest.FixtureRequest) -> Settings:
+    """The test's studio settings: a data folder of its own, on a migrated database."""
+    data_dir = tmp_path / "data"
+    if database_url is None:
+        data_dir.mkdir(parents=True)
+        shutil.copyfile(request.getfixturevalue("sqlite_template"), data_dir / "studio.db")
+    return Settings(data_dir=data_dir, database_url=database_url)
 
 
 @pytest.fixture

@@ -47,7 +47,7 @@ def server(tmp_path: Path):
     assert seeded.returncode == 0, seeded.stderr
     process = subprocess.Popen([DOLLY, "serve"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 240
     while True:
         try:
             if http("GET", f"{base}/api/health")[0] == 200:
@@ -126,7 +126,7 @@ def test_dolly_up_brings_a_twin_robot_online_and_takes_it_down_on_ctrl_c(tmp_pat
     for _ in range(2):  # the second start re-keys the same robot
         process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            deadline = time.monotonic() + 90
+            deadline = time.monotonic() + 240  # generous: a busy machine starts the agent slowly
             while not (robots := twin_robots()) or not robots[0]["online"]:
                 assert process.poll() is None and time.monotonic() < deadline, "the twin never came online"
                 time.sleep(0.5)

@@ -31,6 +31,9 @@ CHROMIUM_FLAGS = [
     "--enable-unsafe-swiftshader",
 ]
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
+PATIENCE_MS = 60_000
+"""How long an assertion on the page waits for what it expects (Playwright's default is
+5 s). Only a failing test waits this long; a busy or slow machine needs more than 5 s."""
 UI_BUILT = Path(__file__).resolve().parents[2] / "frontend" / "dist" / "index.html"
 
 VIRTUAL_GAMEPAD = """
@@ -58,28 +61,44 @@ class Studio:
         self.url, self.viewer_url, self.data_dir = url, viewer_url, data_dir
 
 
+_LOGS: dict[int, Path] = {}
+"""The output file of each `dolly up` started here, by pid. A file, not a pipe: nobody reads
+a pipe while the studio runs, and a full one would block the studio mid-test."""
+
+
+def studio_output(process: subprocess.Popen[str]) -> str:
+    """What a `dolly up` started by `start_studio` printed so far."""
+    log = _LOGS.get(process.pid)
+    return log.read_text(errors="replace") if log is not None and log.exists() else ""
+
+
 def start_studio(data_dir: Path) -> tuple[subprocess.Popen[str], Studio]:
     """`dolly up` on free loopback ports, once it answers."""
     assert UI_BUILT.exists(), "the UI is not built: run `make test` (it builds frontend/dist first)"
     port, viewer_port = free_port(), free_port()
     env = {**os.environ, "DOLLY_DATA_DIR": str(data_dir)}
-    process = subprocess.Popen(
-        [DOLLY, "up", "--port", str(port), "--viewer-port", str(viewer_port), "--no-samples"],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    data_dir.parent.mkdir(parents=True, exist_ok=True)
+    log = data_dir.parent / f"dolly-up-{port}.log"
+    with log.open("w") as output:
+        process = subprocess.Popen(
+            [DOLLY, "up", "--port", str(port), "--viewer-port", str(viewer_port), "--no-samples"],
+            env=env,
+            stdout=output,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+    _LOGS[process.pid] = log
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 240  # generous: a slow, busy machine imports torch slowly
     while True:
         try:
-            with urllib.request.urlopen(f"{url}/api/health", timeout=2):
+            with urllib.request.urlopen(f"{url}/api/health", timeout=5):
                 break
         except OSError:
             if process.poll() is not None or time.monotonic() > deadline:
                 process.kill()
-                raise AssertionError(f"dolly up did not start:\n{process.stdout.read()}") from None
+                process.wait()
+                raise AssertionError(f"dolly up did not start:\n{studio_output(process)}") from None
             time.sleep(0.3)
     return process, Studio(url, f"http://127.0.0.1:{viewer_port}", data_dir)
 
@@ -88,11 +107,12 @@ def stop_studio(process: subprocess.Popen[str]) -> None:
     """Ctrl-C, as a user stops it: the studio must shut down cleanly."""
     process.send_signal(signal.SIGINT)
     try:
-        process.wait(timeout=30)
+        process.wait(timeout=60)
     finally:
         if process.poll() is None:
             process.kill()
-    assert process.returncode == 0, process.stdout.read() if process.stdout else ""
+            process.wait()
+    assert process.returncode == 0, studio_output(process)
 
 
 @pytest.fixture(scope="module")
@@ -104,8 +124,9 @@ def studio_up(tmp_path_factory) -> Iterator[Studio]:
 
 @pytest.fixture(scope="module")
 def browser() -> Iterator[object]:
-    from playwright.sync_api import sync_playwright
+    from playwright.sync_api import expect, sync_playwright
 
+    expect.set_options(timeout=PATIENCE_MS)
     assert Path(CHROMIUM).exists(), "the browser tests need Debian's chromium (make test installs it)"
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS, headless=True)
@@ -116,6 +137,7 @@ def browser() -> Iterator[object]:
 @pytest.fixture
 def page(browser, studio_up):
     context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    context.set_default_timeout(PATIENCE_MS)
     context.add_init_script(VIRTUAL_GAMEPAD)
     page = context.new_page()
     errors: list[str] = []

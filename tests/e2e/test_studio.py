@@ -21,11 +21,11 @@ pytestmark = pytest.mark.slow
 
 
 def api(studio, path: str) -> dict:
-    with urllib.request.urlopen(f"{studio.url}{path}", timeout=10) as response:
+    with urllib.request.urlopen(f"{studio.url}{path}", timeout=30) as response:
         return json.loads(response.read())
 
 
-def eventually(check, timeout_s: float = 10.0) -> None:
+def eventually(check, timeout_s: float = 60.0) -> None:
     """Poll `check()` until it is true (the UI writes to the API asynchronously)."""
     deadline = time.monotonic() + timeout_s
     while not check():
@@ -41,7 +41,7 @@ def number(page, testid: str) -> float:
     return float(match.group())
 
 
-def wait_for_number(page, testid: str, condition, timeout_s: float = 10.0) -> float:
+def wait_for_number(page, testid: str, condition, timeout_s: float = 60.0) -> float:
     deadline = page.evaluate("performance.now()") + timeout_s * 1000
     while True:
         value = number(page, testid)
@@ -52,22 +52,40 @@ def wait_for_number(page, testid: str, condition, timeout_s: float = 10.0) -> fl
         page.wait_for_timeout(100)
 
 
+def wait_for_take_steps(page, steps: int) -> None:
+    """Wait until the take holds `steps` steps, as the server counts them (the timer's
+    tooltip). The session steps at 30 Hz when it can: a busy machine records fewer steps
+    per second of the page's clock, so tests count steps, not seconds."""
+    page.wait_for_function(
+        """(steps) => {
+            const timer = document.querySelector('[data-testid="recording-timer"]');
+            const match = /^(\\d+) steps/.exec(timer?.getAttribute("title") ?? "");
+            return match !== null && Number(match[1]) >= steps;
+        }""",
+        arg=steps,
+    )
+
+
 def open_capture(page, studio) -> None:
     from playwright.sync_api import expect
 
     page.goto(f"{studio.url}/#/capture")
-    expect(page.get_by_test_id("connection-status")).to_have_text(re.compile("connected", re.I), timeout=20_000)
-    expect(page.get_by_test_id("camera-view")).to_have_attribute("src", re.compile("^blob:"), timeout=10_000)
+    expect(page.get_by_test_id("connection-status")).to_have_text(re.compile("connected", re.I))
+    expect(page.get_by_test_id("camera-view")).to_have_attribute("src", re.compile("^blob:"))
+
+
+TAKE_STEPS = 60
+"""Steps a browser take records before it is stopped: two seconds at 30 Hz."""
 
 
 def record_a_take(page, drive, stop_driving, tag: str) -> int:
-    """Record about two seconds of driving, stop, save with `tag`; returns the demo id."""
+    """Record TAKE_STEPS steps of driving, stop, save with `tag`; returns the demo id."""
     from playwright.sync_api import expect
 
     page.get_by_test_id("record-button").click()
     expect(page.get_by_test_id("recording-state")).to_have_text("recording")
     drive()
-    wait_for_number(page, "recording-timer", lambda s: s >= 2.0)
+    wait_for_take_steps(page, TAKE_STEPS)
     stop_driving()
     page.get_by_test_id("stop-button").click()
     expect(page.get_by_test_id("recording-state")).to_have_text("stopped")
@@ -75,7 +93,7 @@ def record_a_take(page, drive, stop_driving, tag: str) -> int:
     page.get_by_test_id("notes-input").fill("recorded by the browser test")
     page.get_by_test_id("save-button").click()
     status = page.get_by_test_id("save-status")
-    expect(status).to_have_text(re.compile(r"Saved demo \d+"), timeout=10_000)
+    expect(status).to_have_text(re.compile(r"Saved demo \d+"))
     return int(re.search(r"\d+", status.inner_text()).group())
 
 
@@ -86,7 +104,7 @@ def curate_in_the_library(page, studio, demo_id: int, tag: str, name: str) -> No
     page.get_by_test_id("nav-library").click()
     page.get_by_test_id("demo-filter-tag").fill(tag)
     rows = page.get_by_test_id("demo-row")
-    expect(rows).to_have_count(1, timeout=10_000)
+    expect(rows).to_have_count(1)
     row = page.locator(f'[data-testid="demo-row"][data-demo-id="{demo_id}"]')
     expect(row.get_by_test_id("row-tags")).to_have_value(re.compile(re.escape(tag)))
 
@@ -97,14 +115,14 @@ def curate_in_the_library(page, studio, demo_id: int, tag: str, name: str) -> No
     screenshot(page, f"library-{name}")
 
     row.get_by_test_id("row-trash").click()
-    expect(rows).to_have_count(0, timeout=10_000)
+    expect(rows).to_have_count(0)
     assert api(studio, f"/api/demos/{demo_id}")["deleted_at"] is not None
     page.get_by_test_id("demo-filter-trash").check()
-    expect(row).to_have_count(1, timeout=10_000)
+    expect(row).to_have_count(1)
     row.get_by_test_id("row-restore").click()
-    expect(row).to_have_count(0, timeout=10_000)
+    expect(row).to_have_count(0)
     page.get_by_test_id("demo-filter-trash").uncheck()
-    expect(row).to_have_count(1, timeout=10_000)
+    expect(row).to_have_count(1)
     demo = api(studio, f"/api/demos/{demo_id}")
     assert demo["deleted_at"] is None and demo["rating"] == 5 and demo["excluded"] is True
 
@@ -126,18 +144,18 @@ def test_drive_record_and_curate_with_a_gamepad(page, studio_up):
 
     def unplug_and_replug() -> None:
         page.evaluate("window.__pad.set([0, -1, 0, 0], true)")
-        page.wait_for_timeout(800)
+        wait_for_take_steps(page, 20)  # drive a little before the pad goes away
         page.evaluate("window.__pad.plugged = false")
-        expect(page.get_by_test_id("gamepad-lost")).to_be_visible(timeout=5_000)
+        expect(page.get_by_test_id("gamepad-lost")).to_be_visible()
         expect(page.get_by_test_id("recording-state")).to_have_text("paused")
         page.evaluate("window.__pad.plugged = true")
-        expect(page.get_by_test_id("recording-state")).to_have_text("recording", timeout=5_000)
+        expect(page.get_by_test_id("recording-state")).to_have_text("recording")
 
     demo_id = record_a_take(
         page, unplug_and_replug, lambda: page.evaluate("window.__pad.set([0, 0, 0, 0], true)"), "e2e-gamepad"
     )
     demo = api(studio_up, f"/api/demos/{demo_id}")
-    assert demo["status"] == "saved" and demo["source"] == "teleop" and demo["length"] >= 50
+    assert demo["status"] == "saved" and demo["source"] == "teleop" and demo["length"] >= TAKE_STEPS
     assert sorted(demo["tags"]) == ["e2e", "e2e-gamepad"] and demo["path_length_m"] > 0.3
     curate_in_the_library(page, studio_up, demo_id, "e2e-gamepad", "gamepad")
 
@@ -158,7 +176,7 @@ def test_drive_record_and_curate_with_the_keyboard(page, studio_up):
     screenshot(page, "capture-keyboard")
 
     demo_id = record_a_take(page, lambda: page.keyboard.down("w"), lambda: page.keyboard.up("w"), "e2e-keys")
-    assert api(studio_up, f"/api/demos/{demo_id}")["length"] >= 50
+    assert api(studio_up, f"/api/demos/{demo_id}")["length"] >= TAKE_STEPS
     curate_in_the_library(page, studio_up, demo_id, "e2e-keys", "keyboard")
 
 
@@ -176,35 +194,38 @@ def test_the_3d_page_embeds_the_viewer_with_the_selected_demos(page, studio_up):
     demos = api(studio_up, "/api/demos?tag=diversity-moderate&limit=10")["items"]
     page.goto(f"{studio_up.url}/#/library")
     page.get_by_test_id("demo-filter-tag").fill("diversity-moderate")
-    expect(page.get_by_test_id("demo-row")).to_have_count(len(demos), timeout=10_000)
+    expect(page.get_by_test_id("demo-row")).to_have_count(len(demos))
     for checkbox in page.get_by_test_id("row-select").all():
         checkbox.check()
     page.get_by_test_id("view-3d-button").click()
     frame = page.get_by_test_id("viewer-frame")
-    expect(frame).to_be_visible(timeout=10_000)
+    expect(frame).to_be_visible()
     expect(frame).to_have_attribute("src", studio_up.viewer_url)
     expect(page.get_by_test_id("viewer-demos")).to_contain_text(str(demos[0]["id"]))
-    assert sorted(api(studio_up, "/api/viewer")["demo_ids"]) == sorted(d["id"] for d in demos)
-    page.wait_for_timeout(1500)  # let viser draw
+    eventually(lambda: sorted(api(studio_up, "/api/viewer")["demo_ids"]) == sorted(d["id"] for d in demos))
+    expect(page.frame_locator('[data-testid="viewer-frame"]').locator("canvas").first).to_be_visible()  # viser drew
     screenshot(page, "viewer")
 
 
 def test_the_page_says_when_the_server_is_unreachable_and_the_take_is_kept(browser, tmp_path):
     from playwright.sync_api import expect
 
-    from tests.e2e.conftest import VIRTUAL_GAMEPAD, start_studio, stop_studio
+    from tests.e2e.conftest import PATIENCE_MS, VIRTUAL_GAMEPAD, start_studio, stop_studio
 
     process, studio = start_studio(tmp_path / "data")
     context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    context.set_default_timeout(PATIENCE_MS)
     context.add_init_script(VIRTUAL_GAMEPAD)
     page = context.new_page()
     try:
         open_capture(page, studio)
         page.get_by_test_id("record-button").click()
         page.evaluate("window.__pad.set([0, -1, 0, 0], true)")
-        wait_for_number(page, "recording-timer", lambda s: s >= 1.5)
+        # Past the first periodic flush (every 30 steps): that much is on disk whatever
+        # happens next; a clean stop flushes the rest.
+        wait_for_take_steps(page, 40)
         stop_studio(process)  # the studio goes away mid-take
-        expect(page.get_by_test_id("connection-status")).to_have_text(re.compile("unreachable", re.I), timeout=15_000)
+        expect(page.get_by_test_id("connection-status")).to_have_text(re.compile("unreachable", re.I))
         expect(page.get_by_test_id("take-interrupted")).to_be_visible()
         screenshot(page, "capture-unreachable")
     finally:
@@ -238,7 +259,7 @@ def test_train_a_policy_from_the_browser_and_compare_it(page, studio_up):
         headers={"Content-Type": "application/json"},
         data=json.dumps({"name": "browser-train", "filter": {"task": "base", "tag": ["synthetic"]}}).encode(),
     )
-    with urllib.request.urlopen(created, timeout=10) as response:
+    with urllib.request.urlopen(created, timeout=30) as response:
         assert response.status == 201
 
     page.goto(f"{studio_up.url}/#/train")
@@ -252,7 +273,7 @@ def test_train_a_policy_from_the_browser_and_compare_it(page, studio_up):
     page.get_by_test_id("train-config").fill(json.dumps(TINY))
     page.get_by_test_id("train-submit").click()
     row = page.get_by_test_id("job-row").first
-    expect(row.get_by_test_id("job-status")).to_have_text(re.compile("succeeded"), timeout=180_000)
+    expect(row.get_by_test_id("job-status")).to_have_text(re.compile("succeeded"), timeout=600_000)
     screenshot(page, "train")
 
     page.get_by_test_id("nav-policies").click()

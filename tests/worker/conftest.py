@@ -128,7 +128,9 @@ def start_worker(library: DemoLibrary) -> Iterator[Callable[..., subprocess.Pope
         process.wait(timeout=30)
 
 
-def wait_for_job(api: TestClient, job_id: int, done: Callable[[dict], bool], timeout_s: float = 240.0) -> dict:
+def wait_for_job(api: TestClient, job_id: int, done: Callable[[dict], bool], timeout_s: float = 600.0) -> dict:
+    """Poll the job until `done(job)`; the deadline only matters when the test fails (a slow,
+    busy machine trains several times slower)."""
     deadline = time.monotonic() + timeout_s
     while True:
         job = api.get(f"/api/jobs/{job_id}").json()

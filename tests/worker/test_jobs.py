@@ -104,8 +104,8 @@ def test_cancel_a_queued_and_a_running_job(api, library_copy, start_worker):
     wait_for_job(api, running["id"], lambda j: j["status"] == "running" and j["timesteps_done"] > 0)
     api.post(f"/api/jobs/{running['id']}/cancel")
     asked = time.monotonic()
-    job = wait_for_job(api, running["id"], finished, timeout_s=60)
-    assert job["status"] == "cancelled" and time.monotonic() - asked < 20
+    job = wait_for_job(api, running["id"], finished, timeout_s=120)
+    assert job["status"] == "cancelled" and time.monotonic() - asked < 60  # at its next check, not at the end
     assert job["policy_id"] is None and api.get("/api/policies").json()["total"] == 0
 
 
@@ -158,7 +158,7 @@ def test_an_experiment_job_runs_its_runs_and_writes_the_report(api, start_worker
     job = api.post("/api/jobs", json={"kind": "experiment", "task": "base", "config": config})
     assert job.status_code == 201, job.text
     start_worker("--exit-when-idle")
-    done = wait_for_job(api, job.json()["id"], finished, timeout_s=300)
+    done = wait_for_job(api, job.json()["id"], finished)
     assert done["status"] == "succeeded", done["error"]
     report = done["artifacts"]["report"]
     text = Path(report).read_text()

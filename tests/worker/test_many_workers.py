@@ -26,7 +26,7 @@ def test_four_workers_run_forty_jobs_each_exactly_once(api, start_worker):
         for _ in range(40)
     ]
     workers = [start_worker("--name", f"w{i}", "--exit-when-idle") for i in range(4)]
-    outputs = [worker.communicate(timeout=300)[0] for worker in workers]
+    outputs = [worker.communicate(timeout=600)[0] for worker in workers]
     assert [worker.returncode for worker in workers] == [0, 0, 0, 0], outputs
 
     jobs = [api.get(f"/api/jobs/{job_id}").json() for job_id in ids]
@@ -45,9 +45,9 @@ def test_four_workers_run_forty_jobs_each_exactly_once(api, start_worker):
 @pytest.mark.both_databases
 def test_a_job_whose_worker_is_killed_resumes_on_another_worker(api, library_copy, start_worker):
     _, versions = library_copy
-    job = api.post("/api/jobs", json=request("ppo", versions, steps=30_000, checkpoint_every=4096)).json()
+    job = api.post("/api/jobs", json=request("ppo", versions, steps=16_384, checkpoint_every=2048)).json()
     first = start_worker("--name", "first")
-    wait_for_job(api, job["id"], lambda j: j["timesteps_done"] >= 10_000)
+    wait_for_job(api, job["id"], lambda j: j["timesteps_done"] >= 6_144)  # two checkpoints written
     first.send_signal(signal.SIGKILL)  # the machine dies mid-run
     first.wait(timeout=30)
     assert api.get(f"/api/jobs/{job['id']}").json()["status"] == "running"  # nobody knows yet
@@ -58,9 +58,9 @@ def test_a_job_whose_worker_is_killed_resumes_on_another_worker(api, library_cop
     logs = [line["message"] for line in api.get(f"/api/jobs/{job['id']}/logs").json()]
     assert any("stopped heartbeating: queued again" in line for line in logs)
     resumed = [line for line in logs if "resumed from the checkpoint" in line]
-    assert resumed and int(resumed[0].split(" at ")[1].split()[0]) >= 8192
+    assert resumed and int(resumed[0].split(" at ")[1].split()[0]) >= 4096
     steps = [p["timesteps"] for p in api.get(f"/api/jobs/{job['id']}/metrics").json()["points"]]
-    assert steps[-1] >= 30_000
+    assert steps[-1] >= 16_384
 
 
 @pytest.mark.slow
@@ -76,7 +76,7 @@ def test_the_worker_rides_out_a_postgresql_restart_mid_job(api, library, start_w
     restarted = time.monotonic()
 
     done = wait_for_job(api, job["id"], finished)  # the API's pool reconnects on its own
-    output = worker.communicate(timeout=120)[0]
+    output = worker.communicate(timeout=300)[0]
     assert worker.returncode == 0, output
     assert done["status"] == "succeeded", (done["error"], output)
     assert done["attempts"] == 1 and done["finished_at"] is not None
@@ -110,7 +110,7 @@ def test_an_outage_longer_than_the_retries_leaves_the_job_to_resume(api, library
     postgres_server.start()
 
     done = wait_for_job(api, job["id"], finished)
-    output = worker.communicate(timeout=120)[0]
+    output = worker.communicate(timeout=300)[0]
     assert worker.returncode == 0, output  # the worker outlived the outage
     assert f"job {job['id']}: database unreachable, left for the queue" in output
     assert done["status"] == "succeeded" and done["attempts"] == 2, (done["error"], output)

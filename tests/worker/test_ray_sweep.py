@@ -108,11 +108,12 @@ def test_a_cancel_through_the_api_ends_its_trial_on_ray(local_ray, tmp_path):
         assert job_id is not None
         sweep = threading.Thread(target=run_with_ray, args=(studio, RaySweepConfig(address="local"), 0.2))
         sweep.start()
-        while queue.get(job_id).status == "queued":
+        deadline = time.monotonic() + 300  # a busy machine starts Ray's workers slowly
+        while queue.get(job_id).timesteps_done == 0:  # the trial is training
+            assert sweep.is_alive() and time.monotonic() < deadline, queue.get(job_id)
             time.sleep(0.1)
-        time.sleep(1.0)  # the task under way
         queue.cancel(job_id)
-        sweep.join(timeout=30)
+        sweep.join(timeout=300)
         assert not sweep.is_alive() and queue.get(job_id).status == "cancelled"
     finally:
         studio.close()
