@@ -23,6 +23,7 @@ from starlette.websockets import WebSocketDisconnect
 from app.api.main import create_app
 from app.core.config import Settings
 from app.policies import PolicyRegistry
+from app.robots.hub import SERIES_FLUSH_S
 from app.robots.registry import RobotRegistry
 from app.robots.shadow import steps_for
 from robot.agent import protocol as p
@@ -100,7 +101,8 @@ def hello(ws, tasks=("base",), starts=ALL_STARTS, deployed: dict | None = None, 
     return welcome
 
 
-def wait_until(check: Callable[[], Any], timeout_s: float = 10.0) -> Any:
+def wait_until(check: Callable[[], Any], timeout_s: float = 60.0) -> Any:
+    """The first true value of `check()`, polled; the deadline only matters when the test fails."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if value := check():
@@ -111,6 +113,18 @@ def wait_until(check: Callable[[], Any], timeout_s: float = 10.0) -> Any:
 
 def robot(client: TestClient, robot_id: int) -> dict:
     return client.get(f"/api/robots/{robot_id}").json()
+
+
+def heard_online(client: TestClient, ws, robot_id: int) -> dict:
+    """The robot once it shows online, heartbeating before each look: one look soon enough
+    after a heartbeat suffices, however slow the machine (a fixed wait could miss it)."""
+
+    def look() -> dict | None:
+        ws.send_json({"type": "heartbeat", "t": time.monotonic()})
+        shown = robot(client, robot_id)
+        return shown if shown["online"] else None
+
+    return wait_until(look)
 
 
 def expect_refused(ws) -> None:
@@ -256,8 +270,7 @@ def test_hello_is_welcomed_and_the_robot_shows_online_with_its_capabilities(clie
     with client.websocket_connect("/ws/agent", headers=bearer(token)) as ws:
         welcome = hello(ws, tasks=("base", "full"))
         assert welcome["robot_id"] == robot_id and welcome["heartbeat_s"] == 1.0
-        ws.send_json({"type": "heartbeat", "t": 1.0})
-        shown = wait_until(lambda: robot(client, robot_id)["online"] and robot(client, robot_id))
+        shown = heard_online(client, ws, robot_id)
         assert shown["capabilities"]["tasks"] == ["base", "full"] and shown["last_heartbeat_at"] is not None
     wait_until(lambda: not robot(client, robot_id)["online"])
 
@@ -549,23 +562,18 @@ def test_the_series_of_a_run_in_progress_are_flushed_at_least_once_a_second(clie
         run_id = client.post(f"/api/robots/{robot_id}/run", json={"start": "P3"}).json()["id"]
         path = client.app.state.studio.settings.data_dir / "runs" / f"run-{run_id:06d}.json"
         step = {"framing": {"x": 60, "y": 40, "area": 2, "visible": True}, "pose": {"x": 0, "y": -7, "yaw": 1.57}}
-        for index in range(2):
-            ws.send_json(
-                {
-                    "type": "telemetry",
-                    "run_id": run_id,
-                    "step": index,
-                    "t": index,
-                    "action": [0, 0],
-                    "reward": 0.1,
-                    **step,
-                }
-            )
-            time.sleep(1.1)
-        saved = wait_until(lambda: len(json.loads(path.read_text())["real"]["t"]) == 2 and json.loads(path.read_text()))
-        assert len(saved["sim"]["t"]) == 2  # the twin stepped once per telemetry message
+        # Stream steps at an agent's pace until the file holds two or more of them: written
+        # while the run is running, so only the periodic flush can have written it.
+        sent, deadline = 0, time.monotonic() + 60
+        while len((saved := json.loads(path.read_text()))["real"]["t"]) < 2:
+            assert time.monotonic() < deadline, f"{sent} steps sent over a minute, none flushed"
+            message = {"type": "telemetry", "run_id": run_id, "step": sent, "t": sent / 30, "action": [0, 0]}
+            ws.send_json({**message, "reward": 0.1, **step})
+            sent += 1
+            time.sleep(SERIES_FLUSH_S / 20)
+        assert len(saved["sim"]["t"]) == len(saved["real"]["t"])  # the twin stepped once per telemetry message
         live = client.get(f"/api/runs/{run_id}").json()
-        assert live["status"] == "running" and live["series"]["real"]["area"] == [2, 2]
+        assert live["status"] == "running" and live["series"]["real"]["area"][:2] == [2, 2]
 
 
 def test_deleting_a_robot_deletes_its_runs_and_disconnects_it(client, add_policy):
@@ -609,12 +617,12 @@ def test_a_robot_that_stops_heartbeating_shows_offline_while_still_connected(tmp
         robot_id, token = register(client)
         with client.websocket_connect("/ws/agent", headers=bearer(token)) as ws:
             assert hello(ws)["heartbeat_s"] == 0.2
-            assert robot(client, robot_id)["online"]
-            time.sleep(1.0)  # three heartbeat periods and more
-            assert not robot(client, robot_id)["online"]
-            assert client.post(f"/api/robots/{robot_id}/run", json={}).status_code == 409
-            ws.send_json({"type": "heartbeat", "t": 2.0})
-            wait_until(lambda: robot(client, robot_id)["online"])
+            heard_online(client, ws, robot_id)
+            # Silent from here: offline after three missed heartbeats, with the socket open.
+            wait_until(lambda: not robot(client, robot_id)["online"])
+            refused = client.post(f"/api/robots/{robot_id}/run", json={})
+            assert refused.status_code == 409 and "offline" in refused.json()["detail"]
+            heard_online(client, ws, robot_id)  # heard again: online again
 
 
 def test_the_sim_twin_holds_its_last_step_once_its_episode_ends(onnx_file):

@@ -12,7 +12,6 @@ import os
 import re
 import signal
 import subprocess
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -25,6 +24,8 @@ from tests.test_cli import DOLLY
 pytestmark = pytest.mark.slow
 
 ROBOT = "e2e-rosie"
+# Every wait below is on what the page shows, with the page's patience (`PATIENCE_MS`, set by
+# the conftest's fixtures): none carries a shorter deadline of its own, none is a fixed sleep.
 
 
 def register_policy(data_dir: Path, task: str = "base") -> int:
@@ -57,9 +58,10 @@ def agent_of(tmp_path) -> Iterator:
     processes: list[subprocess.Popen[str]] = []
 
     def start(studio, token: str, name: str) -> subprocess.Popen[str]:
-        # A generous watchdog: the browser, the studio and the agent share two cores here, and
-        # this test is about the e-stop (the watchdog has tests of its own, tests/robot/agent).
-        command = [DOLLY, "agent", "--studio", studio.url, "--name", name, "--backend", "twin", "--deadline-ms", "1000"]
+        # The most patient watchdog the command allows: the browser, the studio and the agent
+        # share two (perhaps busy) cores here, and this test is about the e-stop (the watchdog
+        # has tests of its own, tests/robot/agent).
+        command = [DOLLY, "agent", "--studio", studio.url, "--name", name, "--backend", "twin", "--deadline-ms", "5000"]
         process = subprocess.Popen(
             [*command, "--state-dir", str(tmp_path / "agent")],
             env={**os.environ, "DOLLY_AGENT_TOKEN": token},
@@ -86,28 +88,32 @@ IMAGE_LOADED = """id => {
 }"""
 
 
-def image_loaded(page, testid: str, timeout_ms: int = 20_000) -> None:
+def image_loaded(page, testid: str) -> None:
     """Wait for the <img> to show a decoded frame (a blob URL that loaded, not just a src)."""
-    page.wait_for_function(IMAGE_LOADED, arg=testid, timeout=timeout_ms)
+    page.wait_for_function(IMAGE_LOADED, arg=testid, polling=100)
 
 
-def steps_advance(page, timeout_s: float = 30.0) -> bool:
+STEP_REACHED = """least => {
+  const text = id => (document.querySelector(`[data-testid="${id}"]`)?.textContent ?? "").trim();
+  if (text("run-status") !== "running") return { ended: true };
+  const step = text("live-step");  // a dash until the run's first step
+  return /^[0-9]+$/.test(step) && Number(step) >= least ? { step: Number(step) } : null;
+}"""
+
+
+def step_reached(page, least: int) -> int | None:
+    """The run's step counter once it shows `least` or more; None if the run ended first.
+    Waits on the page itself, as long as the page's patience: a slow machine runs fewer steps
+    a second, never fewer in all."""
+    shown = page.wait_for_function(STEP_REACHED, arg=least, polling=100).json_value()
+    return None if shown.get("ended") else int(shown["step"])
+
+
+def steps_advance(page) -> bool:
     """True once the run's step counter passed 5 and then moved on by 10 more; False if the
-    run ended first (the counter shows a dash until the run's first step)."""
-    deadline = time.monotonic() + timeout_s
-    first: int | None = None
-    while time.monotonic() < deadline:
-        if page.get_by_test_id("run-status").inner_text() != "running":
-            return False
-        text = page.get_by_test_id("live-step").inner_text()
-        if text.isdigit():
-            step = int(text)
-            if first is None and step >= 5:
-                first = step
-            elif first is not None and step >= first + 10:
-                return True
-        page.wait_for_timeout(100)
-    raise AssertionError(f"the step counter did not advance: {page.get_by_test_id('live-step').inner_text()!r}")
+    run ended first."""
+    first = step_reached(page, 5)
+    return first is not None and step_reached(page, first + 10) is not None
 
 
 def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
@@ -132,16 +138,16 @@ def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
     expect(row.get_by_test_id("robot-online")).to_have_attribute("data-online", "false")
 
     agent = agent_of(studio_up, token, ROBOT)
-    expect(row.get_by_test_id("robot-online")).to_have_attribute("data-online", "true", timeout=30_000)
+    expect(row.get_by_test_id("robot-online")).to_have_attribute("data-online", "true")
     assert agent.poll() is None
     selected = page.get_by_test_id("robot-selected")
     expect(selected).to_have_attribute("data-robot-id", str(robot_id))
-    expect(page.get_by_test_id("live-connection")).to_have_attribute("data-state", "connected", timeout=10_000)
+    expect(page.get_by_test_id("live-connection")).to_have_attribute("data-state", "connected")
 
     # Deploy the policy: pending, then the agent's answer.
     page.get_by_test_id("deploy-policy").select_option(str(policy_id))
     page.get_by_test_id("deploy-button").click()
-    expect(selected.get_by_test_id("deploy-status")).to_have_attribute("data-status", "ready", timeout=30_000)
+    expect(selected.get_by_test_id("deploy-status")).to_have_attribute("data-status", "ready")
     expect(selected.get_by_test_id("deployed-policy")).to_have_text(f"policy {policy_id}")
     expect(page.get_by_test_id("report-policy")).to_have_value(str(policy_id))
     expect(page.get_by_test_id("report-empty")).to_be_visible()  # no run yet
@@ -150,16 +156,16 @@ def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
     # e-stop ends the run, stopped for the reason estop.
     page.get_by_test_id("run-start").select_option("P3")
     expect(page.get_by_test_id("run-realtime")).to_be_checked()
-    expect(page.get_by_test_id("run-button")).to_be_enabled(timeout=15_000)
+    expect(page.get_by_test_id("run-button")).to_be_enabled()
     page.get_by_test_id("run-button").click()
-    expect(page.get_by_test_id("run-status")).to_have_text("running", timeout=15_000)
+    expect(page.get_by_test_id("run-status")).to_have_text("running")
     assert steps_advance(page)
     image_loaded(page, "live-camera-real")
     image_loaded(page, "live-camera-sim")
     screenshot(page, "robot-running")
     estop.click()
     expect(page.get_by_test_id("estop-result")).to_contain_text(f"Stop sent to {ROBOT}")
-    expect(page.get_by_test_id("run-status")).to_have_text("stopped", timeout=15_000)
+    expect(page.get_by_test_id("run-status")).to_have_text("stopped")
     runs = api(studio_up, f"/api/runs?robot_id={robot_id}&include_series=false")["items"]
     ended = [(r["id"], r["reason"], r["steps"], r["safety_events"]) for r in runs]
     assert page.get_by_test_id("run-reason").inner_text() == "estop", ended
@@ -172,7 +178,7 @@ def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
     assert len(runs) == 1, ended
 
     # The stopped run counts in the policy's sim-to-real report.
-    expect(page.get_by_test_id("report-runs")).to_contain_text(f"{len(runs)} run", timeout=10_000)
+    expect(page.get_by_test_id("report-runs")).to_contain_text(f"{len(runs)} run")
     expect(page.get_by_test_id("table-ii")).to_contain_text("Centre (P3)")
     expect(page.get_by_test_id("table-iii")).to_be_visible()
     expect(page.get_by_test_id("report-markdown")).to_have_attribute(
@@ -185,9 +191,9 @@ def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
     page.get_by_test_id("campaign-random-runs").fill("0")
     page.get_by_test_id("campaign-start").click()
     progress = page.get_by_test_id("campaign-progress")
-    expect(progress).to_have_attribute("data-status", "running", timeout=10_000)
+    expect(progress).to_have_attribute("data-status", "running")
     expect(progress).to_contain_text("/ 3 runs")
     page.get_by_test_id("campaign-cancel").click()
-    expect(progress).to_have_attribute("data-status", "cancelled", timeout=15_000)
+    expect(progress).to_have_attribute("data-status", "cancelled")
     assert api(studio_up, f"/api/robots/{robot_id}/sim2real")["status"] == "cancelled"
     screenshot(page, "robot-campaign")

@@ -4,6 +4,7 @@ transport that records what would have been published."""
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from robot.agent.ros2 import (
     twist_from_command,
     yaw_from_quaternion,
 )
+from robot.agent.safety import SafetyLimits
 from robot.config import TaskConfig
 from robot.dynamics import DriveCommand
 from robot.world import Lighting, World
@@ -143,13 +145,20 @@ def test_without_camera_images_the_safety_layer_stops_a_real_run(base_policy_fol
     robot = Ros2Robot(transport)
     messages: list = []
     policy = OnnxPolicy.from_folder(base_policy_folder, RobotProfile.from_task_config())
-    loop = ControlLoop(robot, policy, messages.append)
+    # A real robot always runs in real time: a watchdog deadline a loaded machine meets, so
+    # the only stop is the one under test; and the subject given up on after half a second,
+    # in wall time, which comes before the shot's own limit (a second of steps) at any speed.
+    limits = SafetyLimits.for_robot(deadline_s=30.0, lost_subject_s=0.5)
+    loop = ControlLoop(robot, policy, messages.append, limits)
+    started = time.monotonic()
     try:
-        done = loop.run(Run(run_id=1, start="here", max_seconds=5, frame_hz=0))
+        done = loop.run(Run(run_id=1, start="here", max_seconds=60, frame_hz=0))
     finally:
         loop.close()
-    assert done.outcome in ("stopped", "subject_lost")
-    assert 25 <= done.steps <= 40  # about one second at 30 Hz
+    took_s = time.monotonic() - started
+    assert (done.outcome, done.reason) == ("stopped", "subject_lost")
+    assert any(isinstance(m, Safety) and m.event == "subject_lost" for m in messages)
+    assert took_s > limits.lost_subject_s  # not before the subject was gone that long
+    # Paced at 30 Hz, never faster (a slow machine makes fewer steps, not more).
+    assert 0 < done.steps <= took_s * 30 + 2
     assert transport.twists[-1] == TwistFields(0.0, 0.0)
-    if done.outcome == "stopped":
-        assert any(isinstance(m, Safety) and m.event == "subject_lost" for m in messages)

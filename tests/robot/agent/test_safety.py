@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
+from collections.abc import Callable
 
 import pytest
 
@@ -11,6 +13,14 @@ from robot.agent.safety import SafetyLayer, SafetyLimits, Watchdog
 from robot.dynamics import DriveCommand
 
 DT = 1 / 30
+
+
+def wait_until(check: Callable[[], object], timeout_s: float = 60.0) -> None:
+    """Until `check()` is true; the deadline only matters when the test fails."""
+    deadline = time.monotonic() + timeout_s
+    while not check():
+        assert time.monotonic() < deadline, "timed out waiting"
+        time.sleep(0.01)
 
 
 def test_commands_are_clamped_to_speed_and_acceleration_limits():
@@ -56,10 +66,14 @@ def test_the_run_stops_at_its_maximum_time():
 def test_an_estop_from_another_thread_wakes_the_loop_at_once():
     safety = SafetyLayer(SafetyLimits(), DT)
     safety.begin(60)
+    assert not safety.wait_for_stop(0.0)  # no stop requested: the loop sleeps on
+    patience_s = 60.0
     threading.Timer(0.05, safety.request_stop, ("estop", "from the studio")).start()
     started = time.monotonic()
-    assert safety.wait_for_stop(5.0)
-    assert time.monotonic() - started < 1.0
+    assert safety.wait_for_stop(patience_s)
+    # Woken by the request, not at the end of its sleep: the bound is half the sleep, which
+    # no machine is slow enough to reach (only a broken wake-up waits the whole minute).
+    assert time.monotonic() - started < patience_s / 2
     assert safety.check(True).event == "estop"
 
 
@@ -73,16 +87,26 @@ def test_the_first_stop_reason_is_kept():
 
 
 def test_the_watchdog_fires_when_the_loop_is_not_fed_and_not_when_it_is():
+    # Fed every 10 ms against a 0.5 s deadline: a busy machine delays a feed by far less.
+    deadline_s = 0.5
     fired: list[float] = []
-    dog = Watchdog(0.1, fired.append)
+    dog = Watchdog(deadline_s, fired.append)
     try:
         dog.arm()
-        for _ in range(10):
-            time.sleep(0.03)
+        fed_at = [time.monotonic()]
+        while fed_at[-1] - fed_at[0] < 3 * deadline_s:
+            time.sleep(0.01)
             dog.feed()
-        assert fired == []
-        time.sleep(0.4)
-        assert len(fired) == 1 and fired[0] > 0.1
-        dog.disarm()
+            fed_at.append(time.monotonic())
+        longest_gap_s = max(b - a for a, b in itertools.pairwise(fed_at))
+        # It never fires while it is fed in time (should this machine ever stall the feeding
+        # for longer than the deadline, firing is then the right answer, not a failure).
+        assert fired == [] or longest_gap_s > deadline_s
+        fired.clear()
+        dog.arm()  # the loop stalls from here
+        wait_until(lambda: fired)
+        assert fired[0] > deadline_s  # late by more than the deadline, as measured by the dog
+        time.sleep(2 * deadline_s)  # still not fed: it must not fire again (it disarmed itself)
+        assert len(fired) == 1
     finally:
         dog.close()

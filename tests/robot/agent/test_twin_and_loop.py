@@ -12,6 +12,7 @@ import pytest
 from robot.agent.control import ControlLoop
 from robot.agent.policy import OnnxPolicy, RobotProfile
 from robot.agent.protocol import Frame, Run, RunStarted, Safety, Telemetry
+from robot.agent.safety import SafetyLimits
 from robot.agent.twin import TwinConfig, TwinRobot
 from robot.dynamics import DriveCommand
 
@@ -73,24 +74,66 @@ def test_commands_reach_the_twins_motors_one_to_two_steps_late(twin):
     assert abs(first) < 0.02 and later > 0.2
 
 
-def test_an_estop_stops_the_twin_within_100_ms_mid_run(twin, policy):
-    loop = ControlLoop(twin, policy, lambda _: None)
-    pressed: list[float] = []
+class CommandLog(TwinRobot):
+    """A twin that notes, for every command, whether the loop had been asked to stop and
+    whether the twin itself was stopped (its motors then ignore the command)."""
 
-    def press() -> None:
-        pressed.append(time.monotonic())
-        loop.estop("test")
+    def __init__(self, seed: int) -> None:
+        super().__init__(seed=seed)
+        self.loop: ControlLoop | None = None
+        self.commands: list[tuple[bool, bool]] = []
+        """(stop requested, twin stopped), one per `send_action`."""
 
-    threading.Timer(0.5, press).start()
+    def send_action(self, command: DriveCommand) -> None:
+        requested = self.loop is not None and self.loop.safety.stop_requested is not None
+        self.commands.append((requested, self.stopped))
+        super().send_action(command)
+
+
+# A watchdog deadline and a subject-lost time that a loaded machine meets: the tests below
+# are about the e-stop and the watchdog, and a realtime run's clock is the wall's.
+PATIENT = SafetyLimits.for_robot(deadline_s=30.0, lost_subject_s=60.0)
+
+
+@pytest.fixture
+def logged_twin():
+    robot = CommandLog(seed=3)
+    robot.connect()
+    yield robot
+    robot.disconnect()
+
+
+def test_an_estop_from_another_thread_stops_the_twin_at_once_mid_run(logged_twin, policy):
+    twin = logged_twin
+    mid_run = threading.Event()
+
+    def emit(message) -> None:
+        if isinstance(message, Telemetry) and message.step == 15:
+            mid_run.set()
+
+    loop = ControlLoop(twin, policy, emit, PATIENT)
+    twin.loop = loop
+    at_press: dict[str, bool] = {}
+
+    def press() -> None:  # the studio's network thread, as the agent has it
+        if mid_run.wait(120):
+            loop.estop("test")
+            at_press["stopped"] = twin.stopped  # when `estop` returns, not at the next period
+
+    presser = threading.Thread(target=press, daemon=True)
+    presser.start()
     try:
-        done = loop.run(Run(run_id=1, start="P1", seed=0, max_seconds=10, realtime=True, frame_hz=0))
-        returned = time.monotonic()
+        done = loop.run(Run(run_id=1, start="P1", seed=0, max_seconds=60, realtime=True, frame_hz=0))
+        presser.join(timeout=60)
     finally:
         loop.close()
     assert (done.outcome, done.reason) == ("stopped", "estop")
-    assert twin.stopped
-    assert loop.stopped_at is not None and loop.stopped_at - pressed[0] < 0.1
-    assert returned - pressed[0] < 0.1
+    assert at_press == {"stopped": True}
+    # Once asked to stop, the loop sends at most the command already in flight, and that one
+    # reaches a stopped twin: no command moves the robot after the e-stop.
+    after_request = [stopped for requested, stopped in twin.commands if requested]
+    assert len(after_request) <= 1 and all(after_request)
+    assert done.steps >= 15
     twin.send_action(DriveCommand(0.5, 1.0))  # stopped: commands are ignored until the next run
     speeds = []
     for _ in range(5):
@@ -100,17 +143,21 @@ def test_an_estop_stops_the_twin_within_100_ms_mid_run(twin, policy):
 
 
 class StallingTwin(TwinRobot):
-    """A twin whose driver hangs once, mid-run, for 0.4 s."""
+    """A twin whose driver hangs once, mid-run, until the robot is stopped (or a minute)."""
 
     def __init__(self) -> None:
         super().__init__(seed=0)
         self.calls = 0
+        self.stopped_before_stall: bool | None = None
         self.stopped_during_stall = False
 
     def get_observation(self):
         self.calls += 1
         if self.calls == 15:
-            time.sleep(0.4)
+            self.stopped_before_stall = self.stopped
+            give_up = time.monotonic() + 60
+            while not self.stopped and time.monotonic() < give_up:
+                time.sleep(0.01)
             self.stopped_during_stall = self.stopped
         return super().get_observation()
 
@@ -120,14 +167,19 @@ def test_the_watchdog_stops_a_stalled_loop(base_policy_folder):
     robot.connect()
     messages: list = []
     policy = OnnxPolicy.from_folder(base_policy_folder, RobotProfile.from_task_config())
-    loop = ControlLoop(robot, policy, messages.append)
+    # A deadline that a loaded machine's periods meet and that the stall (it lasts until the
+    # robot is stopped) always exceeds: the watchdog fires in the stall and only there.
+    limits = SafetyLimits.for_robot(deadline_s=2.0, lost_subject_s=60.0)
+    loop = ControlLoop(robot, policy, messages.append, limits)
     try:
-        done = loop.run(Run(run_id=2, start="P3", seed=0, max_seconds=10, realtime=True, frame_hz=0))
+        done = loop.run(Run(run_id=2, start="P3", seed=0, max_seconds=60, realtime=True, frame_hz=0))
     finally:
         loop.close()
         robot.disconnect()
+    assert robot.stopped_before_stall is False  # not while the loop was fed
     assert robot.stopped_during_stall  # the robot was stopped while the loop was stuck
     assert (done.outcome, done.reason) == ("stopped", "watchdog")
+    assert done.steps == 14  # the stalled step was the last: nothing was sent after it
     assert any(isinstance(m, Safety) and m.event == "watchdog" and "deadline" in m.detail for m in messages)
 
 
