@@ -48,8 +48,8 @@ def onnx_file(tmp_path_factory) -> Path:
 
 
 @pytest.fixture
-def client(tmp_path) -> Iterator[TestClient]:
-    with TestClient(create_app(Settings(data_dir=tmp_path / "data"))) as test_client:
+def client(settings) -> Iterator[TestClient]:
+    with TestClient(create_app(settings)) as test_client:
         yield test_client
 
 
