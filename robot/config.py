@@ -49,10 +49,12 @@ class RobotConfig:
     """Front to rear axle."""
     track_width_m: float = 0.195
     """Left to right wheel centres."""
-    skid_steer_factor: float = 1.03
+    skid_steer_factor: float = 1.0
     """ICR expansion factor of the skid-steer: the wheels turn as if the track were this
     many times wider, because the tyres slip sideways while turning. Calibrated so that
-    the `bullet` model turns at the commanded yaw rate (see tests/robot/test_dynamics.py)."""
+    the `bullet` model turns at the commanded yaw rate (see tests/robot/test_dynamics.py):
+    its servos hold the wheels to their rates exactly and its tyres scrub sideways
+    easily (axial friction 0.1), so the wheels turn the base as if they did not slip."""
     pan_joint_xyz_m: tuple[float, float, float] = (0.02, 0.0, 0.10)
     """Pan axis relative to the base origin (which sits at wheel-axle height)."""
     tilt_joint_z_m: float = 0.1075

@@ -16,12 +16,18 @@ from robot.config import TaskConfig
 from robot.dynamics import BulletDynamics, DriveCommand, KinematicDynamics
 from robot.evaluation import run_episode
 from robot.expert import ScriptedExpert
+from robot.starts import sample_start
 from robot.world import World
 
 CONFIG = TaskConfig()
 # Open-loop replay of an expert's whole shot (12 to 18 s): documented in docs/task.md.
 REPLAY_POSITION_TOLERANCE_M = 0.25
 REPLAY_HEADING_TOLERANCE_DEG = 6.0
+# A robot at zero action holds still (docs/task.md): over 30 s it moves less than this.
+HOLD_POSITION_M = 0.001
+HOLD_YAW_DEG = 0.05
+HOLD_TURRET_DEG = 0.05
+HOLD_STEPS = 30 * CONFIG.control_hz
 
 
 @pytest.fixture
@@ -49,6 +55,97 @@ def test_bullet_skid_steer_drives_at_the_commanded_speed_and_yaw_rate(bullet, sp
     measured_speed, measured_yaw_rate = steady_state(bullet, DriveCommand(speed, yaw_rate))
     assert measured_speed == pytest.approx(speed, abs=0.02)
     assert measured_yaw_rate == pytest.approx(yaw_rate, abs=0.05 * abs(yaw_rate) + 0.01)
+
+
+def worst_drift(dynamics, steps: int = HOLD_STEPS, brake: bool = False) -> tuple[float, float, float]:
+    """The furthest the robot strays over `steps` of zero action (braking before each step
+    if `brake`, as the twin does while stopped): metres, yaw and turret degrees."""
+    before = dynamics.state
+    position, yaw, turret = 0.0, 0.0, 0.0
+    for _ in range(steps):
+        if brake:
+            dynamics.brake()
+        state = dynamics.step(DriveCommand(0.0, 0.0))
+        position = max(position, math.hypot(state.x_m - before.x_m, state.y_m - before.y_m))
+        yaw = max(yaw, abs(math.degrees(state.yaw_rad - before.yaw_rad)))
+        turret = max(
+            turret, math.degrees(max(abs(state.pan_rad - before.pan_rad), abs(state.tilt_rad - before.tilt_rad)))
+        )
+    return position, yaw, turret
+
+
+def reset_at_p3(dynamics, pan_rad: float, tilt_rad: float) -> None:
+    start = sample_start("P3", np.random.default_rng(0), CONFIG.starts)
+    dynamics.reset(start.x_m, start.y_m, start.yaw_rad, pan_rad, tilt_rad)
+
+
+@pytest.mark.parametrize("pan_deg, tilt_deg", [(0.0, math.degrees(CONFIG.base_tilt_rad)), (60.0, 25.0), (-80.0, -25.0)])
+def test_bullet_robot_at_rest_holds_still_at_zero_action(bullet, pan_deg, tilt_deg):
+    # The previous episode drove off: a reset must hold the new pose, not the old one.
+    bullet.reset(0.0, -7.0, math.pi / 2, 0.0, 0.0)
+    for _ in range(30):
+        bullet.step(DriveCommand(0.4, 1.0, 0.5, 0.5))
+    reset_at_p3(bullet, math.radians(pan_deg), math.radians(tilt_deg))
+    position, yaw, turret = worst_drift(bullet)
+    assert position < HOLD_POSITION_M
+    assert yaw < HOLD_YAW_DEG
+    assert turret < HOLD_TURRET_DEG
+
+
+@pytest.mark.parametrize(
+    "command", [DriveCommand(0.4, 0.5, 0.3, 0.2), DriveCommand(-0.3, -0.8, -0.5, -0.3), DriveCommand(0.0, 1.5)]
+)
+def test_bullet_robot_holds_still_once_the_sticks_are_released(bullet, command):
+    reset_at_p3(bullet, 0.0, 0.0)
+    for _ in range(2 * CONFIG.control_hz):
+        bullet.step(command)
+    for _ in range(CONFIG.control_hz):  # coast to a stop: 8 drive lag time constants
+        bullet.step(DriveCommand(0.0, 0.0))
+    position, yaw, turret = worst_drift(bullet)
+    assert position < HOLD_POSITION_M
+    assert yaw < HOLD_YAW_DEG
+    assert turret < HOLD_TURRET_DEG
+
+
+def test_bullet_parked_robot_drives_off_as_from_rest(bullet):
+    reset_at_p3(bullet, 0.0, 0.0)
+    start = bullet.state
+    for _ in range(CONFIG.control_hz):  # parked for a second
+        bullet.step(DriveCommand(0.0, 0.0))
+    states = [bullet.step(DriveCommand(0.3, 0.5)) for _ in range(3 * CONFIG.control_hz)]
+    last_second = states[-CONFIG.control_hz :]
+    assert np.mean([s.speed_m_s for s in last_second]) == pytest.approx(0.3, abs=0.02)
+    assert np.mean([s.yaw_rate_rad_s for s in last_second]) == pytest.approx(0.5, abs=0.035)
+    assert math.hypot(states[-1].x_m - start.x_m, states[-1].y_m - start.y_m) > 0.7
+
+
+def test_bullet_brake_stops_at_once_and_then_holds(bullet):
+    reset_at_p3(bullet, 0.0, 0.0)
+    for _ in range(2 * CONFIG.control_hz):
+        moving = bullet.step(DriveCommand(0.5, 0.0, 0.5, 0.5))
+    assert moving.speed_m_s > 0.45
+    # An e-stop: the twin brakes before every step until the next run.
+    stopping_distance_m, _, _ = worst_drift(bullet, steps=6, brake=True)
+    assert abs(bullet.state.speed_m_s) < 0.005  # after 0.2 s
+    assert stopping_distance_m < 0.02  # coasting on the drive's lag would take 0.06 m
+    position, yaw, turret = worst_drift(bullet, steps=10 * CONFIG.control_hz, brake=True)
+    assert position < HOLD_POSITION_M
+    assert yaw < HOLD_YAW_DEG
+    assert turret < HOLD_TURRET_DEG
+
+
+def test_base_task_tilt_stays_fixed_over_an_episode_at_zero_action(make_env):
+    env = make_env(task="base", dynamics="bullet", start="P3")
+    _, info = env.reset(seed=3)
+    start = info["robot"]
+    steps, truncated, terminated = 0, False, False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
+        steps += 1
+        assert math.degrees(abs(info["turret"]["tilt"] - CONFIG.base_tilt_rad)) < HOLD_TURRET_DEG
+        assert math.degrees(abs(info["turret"]["pan"])) < HOLD_TURRET_DEG
+    assert steps == CONFIG.max_episode_steps and truncated
+    assert math.hypot(info["robot"]["x"] - start["x"], info["robot"]["y"] - start["y"]) < HOLD_POSITION_M
 
 
 def test_kinematic_model_follows_its_first_order_lag():
