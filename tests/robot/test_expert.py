@@ -14,18 +14,25 @@ from robot.expert import DEFAULT_OPERATOR, OPERATORS, ScriptedExpert
 from robot.starts import START_POSITIONS
 
 
+EPISODES = {"kinematic": (20, 100), "bullet": (5, 30)}
+"""(episodes per start P1..P5, random-start episodes) per dynamics. The bullet model steps
+physics at 240 Hz, ten times the kinematic model's cost: it gets fewer episodes here, and
+`dolly sim --dynamics bullet --episodes 100` measures its full rates (docs/task.md)."""
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("task", ("base", "full"))
 @pytest.mark.parametrize("dynamics", ("kinematic", "bullet"))
 def test_expert_completes_the_shot_from_every_start(make_env, task, dynamics):
-    """>= 95% from each of P1..P5 (20 episodes each), >= 90% of 100 random starts."""
+    """>= 95% from each of P1..P5, >= 90% of the random starts."""
+    per_start, random_starts = EPISODES[dynamics]
     env = make_env(task=task, dynamics=dynamics)
     for start in START_POSITIONS:
         expert = ScriptedExpert(task, DEFAULT_OPERATOR, seed=11)
-        results = [run_episode(env, expert, seed=100 + i, start=start)[0] for i in range(20)]
+        results = [run_episode(env, expert, seed=100 + i, start=start)[0] for i in range(per_start)]
         assert summarize(results)["success_rate"] >= 0.95, (start, summarize(results)["outcomes"])
     expert = ScriptedExpert(task, DEFAULT_OPERATOR, seed=12)
-    results = [run_episode(env, expert, seed=1000 + i, start="random")[0] for i in range(100)]
+    results = [run_episode(env, expert, seed=1000 + i, start="random")[0] for i in range(random_starts)]
     summary = summarize(results)
     assert summary["success_rate"] >= 0.90, summary["outcomes"]
     # A completed dolly-in ends on the framing targets, not just somewhere big enough.
