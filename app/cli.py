@@ -270,10 +270,9 @@ def _add_serve(commands: argparse._SubParsersAction) -> None:
 
 
 def _run_serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
     from app.api.main import create_app
     from app.core.config import Settings
+    from app.launcher import make_server, serve
 
     overrides = {k: v for k, v in (("port", args.port), ("host", args.host)) if v is not None}
     settings = Settings(**overrides)
@@ -283,7 +282,7 @@ def _run_serve(args: argparse.Namespace) -> int:
         f"Dolly Studio API on http://{settings.host}:{settings.port} (data in {settings.data_dir})",
         flush=True,
     )
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    serve(make_server(app, settings))  # Ctrl-C or SIGTERM: stopped within 10 s, status 0
     return 0
 
 

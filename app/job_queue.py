@@ -10,7 +10,8 @@ is queued again, and the next worker resumes it from its last checkpoint (`attem
 counts the starts).
 
 The calls a worker makes (claim, heartbeat, report, log, finish) ride out a database
-restart: they are tried again until the server is back (`retry_on_disconnect`).
+restart: they are tried again until the server is back (`retry_on_disconnect`), unless
+the worker is shutting down, when they give up at once (`Database.shutting_down`).
 """
 
 from __future__ import annotations
@@ -104,9 +105,14 @@ class JobQueue:
         job_id = self._claim_id(worker_id, kinds)
         if job_id is None:
             return None
-        job = retry_on_disconnect(self.db.settings.database_reconnect_s)(self.get)(job_id)
+        job = self._get_retrying(job_id)
         self.log(job.id, f"claimed by {worker_id} (attempt {job.attempts})")
         return job
+
+    @retry_on_disconnect()
+    def _get_retrying(self, job_id: int) -> Job:
+        """`get` for the worker, riding out an outage (the API's `get` fails at once)."""
+        return self.get(job_id)
 
     @retry_on_disconnect()
     def _claim_id(self, worker_id: str, kinds: Sequence[str] | None) -> int | None:

@@ -6,6 +6,13 @@ process), a robot agent with the `twin` backend (its own process, registered as 
 and, on first start with an empty library, a set of sample demos. Everything binds to
 127.0.0.1 by default; Ctrl-C stops it all (uvicorn's shutdown closes the viewer and
 the database, and a take in progress is kept as an incomplete demo).
+
+Ctrl-C or SIGTERM stops the whole studio within 10 s (`docker stop` kills after 10 s),
+with exit status 0: the worker and the twin's agent are told at once, in
+parallel with the server's shutdown, and killed if they are not gone by
+`CHILDREN_STOP_S`; the server gives open connections (a teleop tab, a robot agent)
+`SERVER_GRACE_S` to close before it cancels them. `serve` is the same server stop for
+`dolly serve`.
 """
 
 from __future__ import annotations
@@ -15,9 +22,23 @@ import os
 import signal
 import subprocess
 import sys
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from app.core.config import Settings
 from app.filters import DemoFilter
+
+if TYPE_CHECKING:
+    import uvicorn
+    from fastapi import FastAPI
+
+SERVER_GRACE_S = 3
+"""How long a stopping server waits for open requests and connections to finish before
+it cancels them (uvicorn's `timeout_graceful_shutdown`; it waits forever unset)."""
+CHILDREN_STOP_S = 8.0
+"""From the signal: how long `dolly up` waits for its worker and agent (each stops within
+this on its own) before it kills them, leaving time to exit within 10 s of the signal."""
 
 SAMPLE_DEMOS = (("base", 5), ("full", 5))
 """(task, count) of the sample demos seeded into an empty library, from P1..P5."""
@@ -67,21 +88,62 @@ def start_twin_agent(studio: object, settings: Settings) -> subprocess.Popen[byt
     return subprocess.Popen([*command, "--backend", "twin", "--state-dir", str(state_dir)], env=env)
 
 
-def _stop(process: subprocess.Popen[bytes] | None) -> None:
-    if process is None:
-        return
-    process.terminate()
+def _terminate(children: dict[str, subprocess.Popen[bytes]]) -> None:
+    """SIGTERM each child still running (safe in a signal handler: nothing waits)."""
+    for process in children.values():
+        if process.poll() is None:
+            process.terminate()
+
+
+def _stop_children(children: dict[str, subprocess.Popen[bytes]], deadline: float) -> None:
+    """Terminate the children together and wait for them until `deadline` (monotonic);
+    kill whoever is left."""
+    _terminate(children)
+    for name, process in children.items():
+        try:
+            process.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            print(f"the {name} did not stop in time: killed", flush=True)
+            process.kill()
+            process.wait()
+
+
+def make_server(app: FastAPI, settings: Settings) -> uvicorn.Server:
+    """uvicorn on the settings' host and port, its graceful shutdown bounded."""
+    import uvicorn
+
+    config = uvicorn.Config(
+        app, host=settings.host, port=settings.port, log_level="warning", timeout_graceful_shutdown=SERVER_GRACE_S
+    )
+    return uvicorn.Server(config)
+
+
+def serve(server: uvicorn.Server, on_stop: Callable[[], None] | None = None) -> None:
+    """Run the uvicorn `server` until Ctrl-C or SIGTERM, then shut it down and return
+    (so the process exits with status 0); `on_stop` is called in the signal handler. A
+    second signal stops the server at once, without waiting for its connections."""
+
+    def stop(signum: int, frame: object) -> None:
+        if server.should_exit:
+            server.force_exit = True
+        server.should_exit = True
+        if on_stop is not None:
+            on_stop()
+
+    # uvicorn would install its own handlers and, after shutting down, raise the signal
+    # again: the process would die of it (status -15, or a KeyboardInterrupt traceback).
+    server.capture_signals = contextlib.nullcontext  # type: ignore[method-assign,assignment]
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        process.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        process.kill()
+        server.run()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def run_studio(
     settings: Settings, with_viewer: bool = True, seed: bool = True, with_worker: bool = True, with_twin: bool = True
 ) -> None:
-    import uvicorn
-
     from app.api.main import create_app
 
     settings.check_safe_to_serve()
@@ -96,27 +158,27 @@ def run_studio(
 
         studio.viewer = StudioViewer(host=settings.host, port=settings.viewer_port)
         app.state.teleop.on_tick = studio.viewer.follow
-    worker = start_worker(settings) if with_worker else None
-    twin = start_twin_agent(studio, settings) if with_twin else None
+    # The twin stops its robot on SIGTERM (a run in progress ends stopped); the worker puts
+    # its job back in the queue, checkpointed.
+    children: dict[str, subprocess.Popen[bytes]] = {}
+    if with_worker:
+        children["worker"] = start_worker(settings)
+    if with_twin:
+        children["twin's agent"] = start_twin_agent(studio, settings)
     frontend = "" if (settings.frontend_dir / "index.html").is_file() else " (UI not built: run make run)"
     print(f"\nDolly Studio is running: http://{settings.host}:{settings.port}/{frontend}", flush=True)
     if studio.viewer is not None:
         print(f"3D viewer: {studio.viewer.url}", flush=True)
     print("Press Ctrl-C to stop.", flush=True)
-    server = uvicorn.Server(uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning"))
+    stop_asked: list[float] = []
 
-    # Ctrl-C (or SIGTERM) asks the server to finish its requests and shut down cleanly.
-    # uvicorn would re-raise the signal afterwards as a KeyboardInterrupt traceback.
-    def stop(signum: int, frame: object) -> None:
-        server.should_exit = True
+    def stop_children() -> None:  # at the signal: the children stop while the server does
+        if not stop_asked:
+            stop_asked.append(time.monotonic())
+        _terminate(children)
 
-    server.capture_signals = contextlib.nullcontext  # type: ignore[method-assign,assignment]
-    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        server.run()
+        serve(make_server(app, settings), on_stop=stop_children)
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        _stop(twin)  # the twin stops its robot first: a run in progress ends stopped
-        _stop(worker)  # a job in progress goes back to the queue, checkpointed
+        _stop_children(children, (stop_asked[0] if stop_asked else time.monotonic()) + CHILDREN_STOP_S)
     print("Dolly Studio stopped.", flush=True)

@@ -30,7 +30,11 @@ class JobContext:
     queue: JobQueue | None
     """None outside a worker (benchmarks, experiments in-process): reports go nowhere."""
     stop: threading.Event = field(default_factory=threading.Event)
-    """Set by the heartbeat when the user asked to cancel (or the job was taken away)."""
+    """Set by the heartbeat when the user asked to cancel (or the job was taken away), and
+    by the worker when it is told to stop. The learners check it at every env step (BC:
+    every epoch; GAIL: every generator step), evaluations after every episode, so a job
+    notices within a fraction of a second, plus a PPO update at most. The worker's stop
+    deadline (`worker.runner.STOP_DEADLINE_S`) bounds whatever takes longer."""
     storage: Storage | None = None
     """The studio's storage. When it is remote (S3), every checkpoint is also uploaded there
     (`checkpoint_key`) and fetched again at resume, so a worker on another machine takes the

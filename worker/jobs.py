@@ -8,6 +8,7 @@ studio's storage (`PolicyRegistry.store_artifacts`); a checkpoint the storage ho
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +78,9 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
             f"({parity['onnx_vs_exact']:.1e} from the float64 network, SB3 {parity['sb3_vs_exact']:.1e}); "
             f"evaluating on {config.eval.episodes} episodes"
         )
-        metrics = evaluate(lambda: sb3_policy_callable(learner.policy), config.task, config.eval)
+        metrics = evaluate(
+            lambda: sb3_policy_callable(learner.policy), config.task, config.eval, progress=_stop_check(ctx)
+        )
         metrics["onnx_parity_max_abs_error"] = error
         metrics["onnx_parity"] = parity
         artifacts = registry.store_artifacts(policy.id, {"model": model, "onnx": onnx, "contract": contract})
@@ -106,7 +109,11 @@ def run_eval(job: Job, ctx: JobContext, registry: PolicyRegistry) -> dict[str, A
         policy_row = registry.get(int(config["policy_id"]))
         sb3 = _load_sb3_policy(registry, policy_row.id, policy_row.algo)  # type: ignore[arg-type]
         metrics = evaluate(
-            lambda: sb3_policy_callable(sb3), policy_row.task, eval_config, dynamics=config.get("dynamics", "kinematic")
+            lambda: sb3_policy_callable(sb3),
+            policy_row.task,
+            eval_config,
+            dynamics=config.get("dynamics", "kinematic"),
+            progress=_stop_check(ctx),
         )
         registry.update(policy_row.id, metrics={**policy_row.metrics, **metrics})  # type: ignore[arg-type]
         return metrics
@@ -119,10 +126,17 @@ def run_eval(job: Job, ctx: JobContext, registry: PolicyRegistry) -> dict[str, A
         task,
         eval_config,
         dynamics=config.get("dynamics", "kinematic"),
+        progress=_stop_check(ctx),
     )
     if ctx.queue is not None:
         ctx.queue.set_artifacts(ctx.job_id, metrics=metrics)
     return metrics
+
+
+def _stop_check(ctx: JobContext) -> Callable[[int, int], None]:
+    """An evaluation's progress callback that ends it after the episode under way when the
+    job is cancelled or its worker is stopping (an evaluation of 100 episodes takes minutes)."""
+    return lambda done, total: ctx.raise_if_cancelled()
 
 
 def _load_sb3_policy(registry: PolicyRegistry, policy_id: int, algo: str) -> Any:

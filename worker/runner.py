@@ -3,8 +3,15 @@
 A worker is its own process (never the studio server): it opens the database, queues
 again any job whose worker died, claims the oldest queued job, runs it while a
 heartbeat thread keeps its row fresh and watches for cancellation, and records the
-outcome. Ctrl-C (or SIGTERM) stops the job at its next check and puts it back in the
-queue, where a worker resumes it from its last checkpoint.
+outcome.
+
+Ctrl-C (or SIGTERM) stops the job at its next check and puts it back in the queue, where
+a worker resumes it from its last checkpoint. The stop never waits for the database:
+calls retrying through an outage give up at once (`Database.shutting_down`), and a job
+whose requeue cannot be written stays running with a stale heartbeat, to be queued again
+by the next worker that looks (`JobQueue.requeue_stale`). Whatever is left after
+`STOP_DEADLINE_S` (a job that checks rarely, a call stuck on a dead network) is cut
+short: the process exits, and the job is left for the queue the same way.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ from __future__ import annotations
 import os
 import signal
 import socket
+import sys
 import threading
 from types import FrameType
 
@@ -24,6 +32,12 @@ from worker.context import JobCancelledError, JobContext
 
 POLL_S = 1.0
 """How often an idle worker looks for a job."""
+STOP_DEADLINE_S = 7.0
+"""After SIGTERM the worker exits within this, whatever its job or its database is doing:
+before `docker stop` kills it (after 10 s; `dolly up` after 8), and saying why. A training
+job notices a stop within about a second; the deadline is for the rest."""
+STOP_DEADLINE_EXIT_STATUS = 1
+"""The exit status of a worker that had to be cut short by `STOP_DEADLINE_S`."""
 
 
 def default_worker_id() -> str:
@@ -48,6 +62,8 @@ class Worker:
         self.poll_s = poll_s
         self.shutdown = threading.Event()
         self._current: JobContext | None = None
+        self._deadline: threading.Timer | None = None
+        self._signal_lock = threading.Lock()
 
     # -- the loop ----------------------------------------------------------------------
     def run(self, max_jobs: int | None = None, exit_when_idle: bool = False) -> int:
@@ -94,6 +110,8 @@ class Worker:
         workdir = self.studio.settings.data_dir / "jobs" / f"job-{job.id:06d}"
         ctx = JobContext(job_id=job.id, workdir=workdir, queue=self.queue, storage=self.studio.storage)
         self._current = ctx
+        if self.shutdown.is_set():  # asked to stop while claiming: stop at the job's first check
+            ctx.stop.set()
         lost = threading.Event()
         beating = threading.Event()
         beater = threading.Thread(target=self._heartbeat, args=(ctx, lost, beating), daemon=True)
@@ -109,6 +127,11 @@ class Worker:
         except Exception as error:
             beating.set()
             beater.join()
+            if self.shutdown.is_set() and is_disconnect(error):
+                # A call of the job's gave up on the database because the worker is stopping:
+                # not the job's failure. `run` leaves it running for the queue.
+                self._current = None
+                raise
             if not lost.is_set():
                 self.queue.fail(job.id, error)
             print(f"[{self.worker_id}] job {job.id} failed: {error}", flush=True)
@@ -146,13 +169,53 @@ class Worker:
 
     # -- signals -------------------------------------------------------------------------
     def stop(self, signum: int | None = None, frame: FrameType | None = None) -> None:
+        """Stop the job at its next check, and the loop after it; database calls waiting
+        for the database to come back give up at once."""
         self.shutdown.set()
+        self.studio.db.shutting_down.set()
         if self._current is not None:
             self._current.stop.set()
 
+    def _on_signal(self, signum: int | None = None, frame: FrameType | None = None) -> None:
+        with self._signal_lock:  # from the main thread's handler and from `_watch_signals`
+            if self._deadline is None:  # armed first: nothing the stop does can keep it from firing
+                self._deadline = threading.Timer(STOP_DEADLINE_S, self._stop_now)
+                self._deadline.daemon = True
+                self._deadline.start()
+        self.stop(signum, frame)
+
+    def _watch_signals(self, wakeup: int) -> None:
+        """Begin the stop from a thread of its own. Python runs signal handlers in the main
+        thread between bytecodes, so a main thread blocked in C (SQLite waiting out another
+        process's lock for its 10 s busy timeout, a socket) would run `_on_signal` only
+        afterwards; the signal's byte on the wakeup fd arrives at once."""
+        while received := os.read(wakeup, 16):
+            if any(number in (signal.SIGINT, signal.SIGTERM) for number in received):
+                self._on_signal()
+
+    def _stop_now(self) -> None:
+        """The stop took too long: exit at once. A job still held stays running in the
+        queue; its heartbeat goes stale and the next worker queues it again."""
+        current = self._current
+        held = f"job {current.job_id} did not stop in time: left for the queue" if current else "did not stop in time"
+        # os.write, not print: the main thread, stuck, may hold sys.stdout's lock.
+        os.write(sys.stdout.fileno(), f"[{self.worker_id}] {held}; exiting\n".encode())
+        os._exit(STOP_DEADLINE_EXIT_STATUS)
+
     def install_signal_handlers(self) -> None:
-        signal.signal(signal.SIGINT, self.stop)
-        signal.signal(signal.SIGTERM, self.stop)
+        """Ctrl-C and SIGTERM stop the worker, within `STOP_DEADLINE_S` whatever happens
+        (main thread only: it owns the signal handlers)."""
+        signal.signal(signal.SIGINT, self._on_signal)
+        signal.signal(signal.SIGTERM, self._on_signal)
+        wakeup, write_end = os.pipe()
+        os.set_blocking(write_end, False)
+        signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)
+        threading.Thread(target=self._watch_signals, args=(wakeup,), daemon=True, name="signals").start()
+
+    def disarm_stop_deadline(self) -> None:
+        """The stop finished: nothing is left for the deadline to cut short."""
+        if self._deadline is not None:
+            self._deadline.cancel()
 
     def close(self) -> None:
         self.studio.close()
@@ -168,3 +231,4 @@ def run_worker(
         return worker.run(max_jobs=max_jobs, exit_when_idle=exit_when_idle)
     finally:
         worker.close()
+        worker.disarm_stop_deadline()

@@ -8,13 +8,16 @@ The schema is Alembic's (`app/migrations`): `upgrade_database` brings any databa
 the newest revision, and the server and every command call it on start.
 
 `retry_on_disconnect` is for long-lived processes (workers): a call that loses its
-connection is tried again until the database is back or a deadline passes.
+connection is tried again until the database is back or a deadline passes, or at once
+gives up when the process is shutting down (`Database.shutting_down`), so that SIGTERM
+is never held up by a database that is away.
 """
 
 from __future__ import annotations
 
 import functools
 import logging
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -34,6 +37,10 @@ from app.core.config import Settings
 log = logging.getLogger("dolly.db")
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
+POSTGRES_CONNECT_TIMEOUT_S = 5
+"""libpq's `connect_timeout`: a server that does not answer (its host down, a network
+partition) fails a connection attempt after this rather than after the system's TCP
+timeout (minutes), so a retry, or a stop, is never stuck in one attempt."""
 RECONNECT_DEADLINE_S = 120.0
 """How long a database call keeps trying while the server is away, when neither the
 decorator nor the object's settings (`database_reconnect_s`) say otherwise."""
@@ -56,13 +63,10 @@ def is_disconnect(error: BaseException) -> bool:
     return False
 
 
-def _deadline_of(args: tuple[object, ...]) -> float:
-    """The deadline of a method call on an object holding a `Database` (`self.db`): its
-    settings' `database_reconnect_s`."""
+def _database_of(args: tuple[object, ...]) -> Database | None:
+    """The `Database` of a method call on an object holding one (`self.db`)."""
     database = getattr(args[0], "db", None) if args else None
-    if isinstance(database, Database):
-        return database.settings.database_reconnect_s
-    return RECONNECT_DEADLINE_S
+    return database if isinstance(database, Database) else None
 
 
 def retry_on_disconnect(
@@ -71,24 +75,36 @@ def retry_on_disconnect(
     """Decorate a database call to be tried again, with backoff, while the database is away.
 
     `deadline_s` unset: the settings of the method's object (`self.db.settings`), else
-    `RECONNECT_DEADLINE_S`.
+    `RECONNECT_DEADLINE_S`. A method's call also gives up, raising the disconnect, as soon
+    as its database is shutting down (`Database.shutting_down`): it is tried once more
+    at most, and never waited for.
     """
 
     def decorate(call: Callable[Params, Result]) -> Callable[Params, Result]:
         @functools.wraps(call)
         def retrying(*args: Params.args, **kwargs: Params.kwargs) -> Result:
-            give_up_at = time.monotonic() + (deadline_s if deadline_s is not None else _deadline_of(args))
+            database = _database_of(args)
+            if deadline_s is not None:
+                give_up_at = time.monotonic() + deadline_s
+            else:
+                reconnect_s = database.settings.database_reconnect_s if database else RECONNECT_DEADLINE_S
+                give_up_at = time.monotonic() + reconnect_s
+            # A plain function (no `self.db`) has nobody to tell it to stop: it just sleeps.
+            stopping = database.shutting_down if database is not None else threading.Event()
             wait = first_wait_s
             while True:
                 try:
                     return call(*args, **kwargs)
                 except Exception as error:
-                    if not is_disconnect(error) or time.monotonic() + wait > give_up_at:
+                    if not is_disconnect(error) or stopping.is_set() or time.monotonic() + wait > give_up_at:
                         raise
                     if wait == first_wait_s:
                         reason = getattr(error, "orig", error)
                         log.warning("%s: database unreachable, retrying: %s", call.__qualname__, reason)
-                time.sleep(wait)
+                    lost = error
+                if stopping.wait(wait):
+                    log.warning("%s: database unreachable, not retrying: shutting down", call.__qualname__)
+                    raise lost
                 wait = min(max_wait_s, wait * 2)
 
         return retrying
@@ -121,7 +137,8 @@ def make_engine(database_url: str) -> Engine:
             cursor.close()
 
         return engine
-    return create_engine(database_url, pool_pre_ping=True)
+    connect_args = {"connect_timeout": POSTGRES_CONNECT_TIMEOUT_S} if database_url.startswith("postgresql") else {}
+    return create_engine(database_url, pool_pre_ping=True, connect_args=connect_args)
 
 
 def alembic_config(database_url: str) -> Any:
@@ -148,6 +165,9 @@ class Database:
         assert settings.database_url is not None
         self.settings = settings
         self.url = settings.database_url
+        self.shutting_down = threading.Event()
+        """Set when the process is stopping (a worker's SIGTERM): calls that lost the
+        database (`retry_on_disconnect`) give up at once instead of waiting for it."""
         if upgrade:
             upgrade_database(self.url)
         self.engine = make_engine(self.url)

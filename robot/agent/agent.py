@@ -7,6 +7,11 @@ and the contract with its token, checks both (`robot.agent.policy`), keeps them 
 (so a restart of the studio or of the agent keeps the deployed policy) and reports
 ready or the reason it refused. On `run` it runs the control loop in a thread of its
 own; `estop` stops the robot from the network thread at once.
+
+`shutdown` (SIGTERM) is never held up by the studio: whatever the connection is doing
+(opening, waiting for the welcome, in its reconnect backoff), the agent drops it within
+twice `STOP_GRACE_S`, stops the robot and returns, even from a studio that accepted the
+connection and then went silent.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import threading
 import time
 import urllib.error
 import urllib.request
+from collections.abc import Coroutine
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -53,6 +59,9 @@ log = logging.getLogger("dolly.agent")
 OUTBOX_SIZE = 2048
 """Messages waiting for the network; past it, frames are dropped first (telemetry next)."""
 DOWNLOAD_LIMIT_BYTES = 64 * 1024 * 1024
+STOP_GRACE_S = 2.0
+"""On shutdown, how long the connection has to close cleanly (the studio answers the close)
+before it is dropped; also websockets' close timeout."""
 
 
 class TokenRefusedError(RuntimeError):
@@ -98,6 +107,8 @@ class Agent:
         self.connected = threading.Event()
         self._run_thread: threading.Thread | None = None
         self._shutdown = asyncio.Event()
+        self._shutdown_asked = threading.Event()
+        """`shutdown` was called, perhaps before the event loop ran (a signal during start)."""
         self._loop: asyncio.AbstractEventLoop | None = None
         self._outbox: asyncio.Queue[Any] | None = None
         self.dropped = 0
@@ -174,6 +185,7 @@ class Agent:
     def shutdown(self) -> None:
         """From any thread (a signal handler, a test): stop serving and return from
         `run_forever`. A no-op once it has returned."""
+        self._shutdown_asked.set()
         loop = self._loop
         if loop is not None and not loop.is_closed():
             with contextlib.suppress(RuntimeError):  # closed between the check and the call
@@ -184,18 +196,26 @@ class Agent:
         from websockets.exceptions import ConnectionClosed, InvalidStatus
 
         self._loop = asyncio.get_running_loop()
-        backoff = self.options.backoff_initial_s
+        if self._shutdown_asked.is_set():  # asked before there was a loop to tell
+            self._shutdown.set()
         url = websocket_url(self.options.studio_url)
+        backoff = self.options.backoff_initial_s
+
+        async def connect_and_serve() -> None:
+            nonlocal backoff
+            async with connect(
+                url,
+                additional_headers={"Authorization": f"Bearer {self.options.token}"},
+                max_size=None,
+                open_timeout=5,
+                close_timeout=STOP_GRACE_S,
+            ) as socket:
+                backoff = self.options.backoff_initial_s
+                await self._session(socket)
+
         while not self._shutdown.is_set():
             try:
-                async with connect(
-                    url,
-                    additional_headers={"Authorization": f"Bearer {self.options.token}"},
-                    max_size=None,
-                    open_timeout=5,
-                ) as socket:
-                    backoff = self.options.backoff_initial_s
-                    await self._session(socket)
+                await self._until_shutdown(connect_and_serve())
             except InvalidStatus as error:
                 if error.response.status_code in (401, 403):
                     raise TokenRefusedError(f"the studio refused the token ({error.response.status_code})") from None
@@ -217,6 +237,25 @@ class Agent:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._shutdown.wait(), backoff * (0.8 + 0.4 * random.random()))
             backoff = min(backoff * 2, self.options.backoff_max_s)
+
+    async def _until_shutdown(self, attempt: Coroutine[Any, Any, None]) -> None:
+        """Await `attempt` (a connection, from opening to its end), but on `shutdown` drop
+        it: a live session gets `STOP_GRACE_S` to close cleanly first, one still opening
+        (a studio that accepted the connection and went silent) none."""
+        task = asyncio.create_task(attempt)
+        task.add_done_callback(lambda done: done.cancelled() or done.exception())  # read, even if dropped
+        stop = asyncio.create_task(self._shutdown.wait())
+        try:
+            await asyncio.wait({task, stop}, return_when=asyncio.FIRST_COMPLETED)
+            if not task.done() and self.connected.is_set():  # a live session closes cleanly
+                await asyncio.wait({task}, timeout=STOP_GRACE_S)
+        finally:
+            stop.cancel()
+            if not task.done():
+                task.cancel()
+                await asyncio.wait({task}, timeout=STOP_GRACE_S)  # its close may wait again: bounded
+        if task.done() and not task.cancelled():
+            task.result()  # what the connection failed with, for the caller to handle
 
     @property
     def _run_active(self) -> bool:

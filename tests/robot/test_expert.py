@@ -13,7 +13,6 @@ from robot.evaluation import run_episode, summarize
 from robot.expert import DEFAULT_OPERATOR, OPERATORS, ScriptedExpert
 from robot.starts import START_POSITIONS
 
-
 EPISODES = {"kinematic": (20, 100), "bullet": (5, 30)}
 """(episodes per start P1..P5, random-start episodes) per dynamics. The bullet model steps
 physics at 240 Hz, ten times the kinematic model's cost: it gets fewer episodes here, and
