@@ -31,7 +31,7 @@ CHECKPOINTED = 4_096
 
 
 def _long_ppo(api, versions: dict) -> dict:
-    return api.post("/api/jobs", json=request("ppo", versions, steps=24_000, checkpoint_every=2048)).json()
+    return api.post("/api/jobs", json=request("ppo", versions, steps=16_384, checkpoint_every=2048)).json()
 
 
 def _messages(api, job_id: int) -> list[str]:

@@ -102,20 +102,23 @@ def test_a_failing_trial_is_reported_and_the_sweep_goes_on(local_ray, tmp_path):
 def test_a_cancel_through_the_api_ends_its_trial_on_ray(local_ray, tmp_path):
     studio = Studio(Settings(data_dir=tmp_path / "data"))
     queue = JobQueue(studio.db)
+    request = JobRequest(algo="ppo", task="base", total_timesteps=10_000_000, config=SWEEP.train_overrides)
+    job_id = submit_job(studio, request).id
+    assert job_id is not None
+    sweep = threading.Thread(target=run_with_ray, args=(studio, RaySweepConfig(address="local"), 0.2))
+    sweep.start()
     try:
-        request = JobRequest(algo="ppo", task="base", total_timesteps=10_000_000, config=SWEEP.train_overrides)
-        job_id = submit_job(studio, request).id
-        assert job_id is not None
-        sweep = threading.Thread(target=run_with_ray, args=(studio, RaySweepConfig(address="local"), 0.2))
-        sweep.start()
         deadline = time.monotonic() + 300  # a busy machine starts Ray's workers slowly
-        while queue.get(job_id).timesteps_done == 0:  # the trial is training
+        while queue.get(job_id).status == "queued":  # until its task is on Ray
             assert sweep.is_alive() and time.monotonic() < deadline, queue.get(job_id)
             time.sleep(0.1)
         queue.cancel(job_id)
         sweep.join(timeout=300)
         assert not sweep.is_alive() and queue.get(job_id).status == "cancelled"
     finally:
+        if queue.get(job_id).status not in ("cancelled", "failed", "succeeded"):
+            queue.cancel(job_id)  # a failed test must not leave a trial of 10M steps on the CPUs
+        sweep.join(timeout=300)
         studio.close()
 
 

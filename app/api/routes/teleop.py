@@ -76,21 +76,22 @@ async def teleop(websocket: WebSocket) -> None:
     loop = asyncio.get_running_loop()
     worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="teleop")
     session: TeleopSession | None = None
+    ticker: asyncio.Task[None] | None = None
     try:
         session = await loop.run_in_executor(worker, lambda: TeleopSession(studio.library, hub.mapping))
         await _send(websocket, session.hello())
         ticker = asyncio.create_task(_tick_forever(websocket, session, worker, hub))
-        try:
-            await _receive_forever(websocket, session, worker)
-        finally:
-            ticker.cancel()
-            await asyncio.gather(ticker, return_exceptions=True)
+        await _receive_forever(websocket, session, worker)
     except WebSocketDisconnect:
         pass
     finally:
-        # A closing connection may arrive as a cancellation (anyio's is level-triggered):
-        # shield the clean-up so that a take in progress is kept and the robot is freed.
+        # A closing connection may arrive as a cancellation (anyio's is level-triggered, so
+        # every unshielded await would be cancelled again): shield the whole clean-up, the
+        # ticker's end included, so that a take in progress is kept and the robot is freed.
         with anyio.CancelScope(shield=True):
+            if ticker is not None:
+                ticker.cancel()
+                await asyncio.gather(ticker, return_exceptions=True)
             if session is not None:
                 try:
                     await loop.run_in_executor(worker, session.close)
