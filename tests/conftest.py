@@ -21,6 +21,11 @@ from app.studio import Studio
 from robot.envs.dolly_in import DollyInEnv
 from tests.postgres import PostgresServer
 
+# One thread for torch and numpy in every test process (and the `dolly` processes tests
+# start): pytest runs a process per core, and torch's threads spin-wait, so two processes
+# of two threads each on two cores run several times slower than two of one.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 BACKENDS = ("sqlite", "postgresql")
 TEMPLATE_DATABASE = "dolly_template"
 

@@ -22,6 +22,9 @@ from app.seeding import seed_demos
 from tests.test_cli import DOLLY
 
 TINY = {
+    # One thread per learner: pytest runs a test per core, and torch's threads spin-wait,
+    # so two learners of two threads each on two cores run several times slower.
+    "torch_threads": 1,
     "n_envs": 4,
     "report_every": 512,
     "checkpoint_every": 4096,

@@ -36,7 +36,8 @@ SWEEP = ExperimentConfig(
     algos=("bc", "ppo"),  # one learner from demos (they travel to the task), one from the reward
     diversity=("high",),
     eval_episodes=3,
-    train_overrides={k: v for k, v in TINY.items() if k != "eval"},
+    # Without TINY's torch_threads: the Ray path must give a trial of one CPU one thread itself.
+    train_overrides={k: v for k, v in TINY.items() if k not in ("eval", "torch_threads")},
 )
 
 
