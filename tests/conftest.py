@@ -30,6 +30,14 @@ BACKENDS = ("sqlite", "postgresql")
 TEMPLATE_DATABASE = "dolly_template"
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Files with slow tests first, each file's own order kept. pytest-xdist hands whole
+    files to its workers as they come free: a long file handed out last keeps one core
+    busy while the other waits (longest first is the classic fix)."""
+    slow_files = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow_files)
+
+
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
     if "backend" in metafunc.fixturenames and metafunc.definition.get_closest_marker("both_databases"):
         metafunc.parametrize("backend", BACKENDS, indirect=True)
