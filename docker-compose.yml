@@ -73,6 +73,9 @@ services:
       DOLLY_HOST: 0.0.0.0
       # Beyond loopback the studio refuses the shipped default secret (app/core/config.py).
       DOLLY_SECRET_KEY: ${DOLLY_SECRET_KEY:?set DOLLY_SECRET_KEY in .env (openssl rand -hex 32)}
+      # The Host names the studio answers to (DNS-rebinding protection): `studio` for the
+      # twin's agent, and the names browsers use, from .env.
+      DOLLY_ALLOWED_HOSTS: studio,${DOLLY_ALLOWED_HOSTS:-}
       # The UI embeds the viewer at this port on the host the page came from, so the
       # published port and the viewer's own must be the same number.
       DOLLY_VIEWER_PORT: ${DOLLY_VIEWER_PORT:-8080}

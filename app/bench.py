@@ -155,7 +155,7 @@ def bench_library(
         take = long_take()
         database = "sqlite (WAL)" if studio.db.dialect == "sqlite" else studio.db.dialect
         report: dict[str, Any] = {"demos": demos, "database": database, "save_steps": len(take)}
-        with TestClient(app) as client:
+        with TestClient(app, base_url="http://127.0.0.1") as client:
             report["baseline_health"] = _latencies_ms(lambda i: client.get("/api/health"), queries)
 
             def list_query(i: int) -> None:

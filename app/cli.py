@@ -270,6 +270,7 @@ def _add_serve(commands: argparse._SubParsersAction) -> None:
 
 
 def _run_serve(args: argparse.Namespace) -> int:
+    from app.access_cli import sign_in_banner
     from app.api.main import create_app
     from app.core.config import Settings
     from app.launcher import make_server, serve
@@ -282,6 +283,7 @@ def _run_serve(args: argparse.Namespace) -> int:
         f"Dolly Studio API on http://{settings.host}:{settings.port} (data in {settings.data_dir})",
         flush=True,
     )
+    print("\n".join(sign_in_banner(settings, app.state.studio.accounts)), flush=True)
     serve(make_server(app, settings))  # Ctrl-C or SIGTERM: stopped within 10 s, status 0
     return 0
 
@@ -772,6 +774,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_up(commands)
     _add_training(commands)
     _add_agent(commands)
+    from app.access_cli import add_access_commands  # light: no torch, no pybullet
+
+    add_access_commands(commands)
     return parser
 
 

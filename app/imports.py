@@ -18,6 +18,7 @@ An upload is untrusted. What this module does about it:
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import stat
@@ -27,7 +28,7 @@ import zlib
 from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import Any, BinaryIO
 
 import datasets
 import numpy as np
@@ -107,16 +108,28 @@ def _member_path(info: zipfile.ZipInfo) -> PurePosixPath:
     return path
 
 
-def extract_zip_safely(zip_bytes: bytes, dest: Path, limits: UploadLimits) -> Path:
+def _upload_size(upload: bytes | BinaryIO) -> int:
+    if isinstance(upload, bytes | bytearray | memoryview):
+        return len(upload)
+    position = upload.tell()
+    size = upload.seek(0, os.SEEK_END)
+    upload.seek(position)
+    return size
+
+
+def extract_zip_safely(upload: bytes | BinaryIO, dest: Path, limits: UploadLimits) -> Path:
     """Extract an uploaded zip into `dest` (created) and return the dataset's folder.
 
-    The dataset folder is `dest` itself, or the zip's single top-level folder when the
-    dataset was zipped together with its folder (what "compress folder" does).
+    `upload` is the zip's bytes or a seekable binary file holding it (the spooled upload:
+    never read whole into memory). The dataset folder is `dest` itself, or the zip's
+    single top-level folder when the dataset was zipped together with its folder (what
+    "compress folder" does).
     """
-    if len(zip_bytes) > limits.max_bytes:
-        raise UploadError(f"the upload is {_size(len(zip_bytes))}; the limit is {_size(limits.max_bytes)}")
+    size = _upload_size(upload)
+    if size > limits.max_bytes:
+        raise UploadError(f"the upload is {_size(size)}; the limit is {_size(limits.max_bytes)}")
     try:
-        archive = zipfile.ZipFile(BytesIO(zip_bytes))
+        archive = zipfile.ZipFile(BytesIO(upload) if isinstance(upload, bytes | bytearray | memoryview) else upload)
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as error:
         raise UploadError("the upload is not a zip archive") from error
     dest = Path(dest)
@@ -425,9 +438,9 @@ def read_imitation_dataset(root: Path, task: str | None) -> tuple[str, list[Demo
 
 
 def read_upload(
-    zip_bytes: bytes, task: str | None, limits: UploadLimits, workdir: Path
+    upload: bytes | BinaryIO, task: str | None, limits: UploadLimits, workdir: Path
 ) -> tuple[str, list[Demonstration]]:
-    """Extract, read and validate an uploaded zipped imitation dataset.
+    """Extract, read and validate an uploaded zipped imitation dataset (bytes or a seekable file).
 
     Extracts into a fresh folder under `workdir`, removed again whatever happens: the
     returned demonstrations are in memory, and a rejected upload leaves nothing behind.
@@ -436,7 +449,7 @@ def read_upload(
     workdir.mkdir(parents=True, exist_ok=True)
     extraction = Path(tempfile.mkdtemp(prefix="upload-", dir=workdir))
     try:
-        root = extract_zip_safely(zip_bytes, extraction, limits)
+        root = extract_zip_safely(upload, extraction, limits)
         return read_imitation_dataset(root, task)
     finally:
         shutil.rmtree(extraction, ignore_errors=True)

@@ -1,22 +1,42 @@
 """Submitting jobs: what `POST /api/jobs` and `dolly train` accept, checked before queuing.
 
-Nothing is queued unless the config is complete and consistent: a known algorithm and
-task, a dataset version that exists and holds demos of that task (for GAIL and BC), a
-known policy (for evaluations). The server only queues; a worker trains.
+Nothing is queued unless the config is complete and consistent. `JobRequest` itself
+checks every field of `config` against the job kind's config (a train job's against
+`worker.config.TrainConfig`, field by field, with its types and ranges; an evaluation's
+against `EvalJobConfig`; an experiment's against `ExperimentJobConfig`), so that a bad
+field is a validation error naming it (`("config", "ppo", "learning_rate")`) before
+anything else runs. `submit_job` then checks what only the library knows: a dataset
+version that exists and holds demos of the task (for GAIL and BC), a known policy (for
+evaluations). The server only queues; a worker trains.
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+import json
+from dataclasses import asdict
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from app.job_queue import JobQueue
 from app.library import ConflictError, NotFoundError
-from app.models import Job, JobKind
+from app.models import MAX_ROW_ID, Job, JobKind
 from app.policies import PolicyNotFoundError
 from app.studio import Studio
-from worker.config import DEMO_ALGOS, TRAIN_PRESETS, TrainConfig
+from worker.config import DEMO_ALGOS, MAX_TIMESTEPS, TRAIN_PRESETS, EvalConfig, TrainConfig
+from worker.config import validate_train_config as _validate_train_config
+
+CONFIG_MAX_BYTES = 64 * 1024
+"""A job's `config` as JSON: the largest real one (an experiment's overrides) is under 2 KiB."""
 
 
 class JobRequest(BaseModel):
@@ -25,32 +45,157 @@ class JobRequest(BaseModel):
     kind: Literal["train", "eval", "experiment"] = "train"
     algo: Literal["gail", "ppo", "bc", "td3"] | None = None
     task: Literal["base", "full"] | None = None
-    dataset_version: int | None = Field(default=None, ge=1)
+    dataset_version: int | None = Field(default=None, ge=1, le=MAX_ROW_ID)
     """A dataset version id: the demonstrations of GAIL and BC."""
     total_timesteps: int | None = Field(default=None, ge=1, le=100_000_000)
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     preset: Literal["quick", "paper"] | None = None
     """quick: 50k steps; paper: 1M steps (the paper runs three seeds)."""
     config: dict[str, Any] = Field(default_factory=dict)
-    """Any other field of worker.config.TrainConfig (nested ones as objects)."""
-    policy_id: int | None = Field(default=None, ge=1)
+    """The kind's config, at most 64 KiB of JSON. train: any other field of
+    worker.config.TrainConfig (nested ones as objects); eval: `eval`, `dynamics`,
+    `operator`; experiment: the fields of worker.experiments.ExperimentConfig."""
+    policy_id: int | None = Field(default=None, ge=1, le=MAX_ROW_ID)
     """For kind eval: the policy to evaluate (none: the scripted expert of `task`)."""
 
+    @field_validator("config")
+    @classmethod
+    def _small(cls, config: dict[str, Any]) -> dict[str, Any]:
+        size = len(json.dumps(config, default=str).encode("utf-8"))
+        if size > CONFIG_MAX_BYTES:
+            raise ValueError(f"the config is {size} bytes of JSON; at most {CONFIG_MAX_BYTES}")
+        return config
 
-def train_config(request: JobRequest) -> TrainConfig:
+    @model_validator(mode="after")
+    def _config_fits_its_kind(self) -> JobRequest:
+        errors = config_errors(self)
+        if errors:
+            raise ValidationError.from_exception_data(type(self).__name__, errors)
+        return self
+
+
+# -- each kind's config -----------------------------------------------------------------
+
+
+def _operator(name: str) -> str:
+    from robot.expert import OPERATORS  # here: robot pulls gymnasium in
+
+    if name not in OPERATORS:
+        raise ValueError(f"{name[:64]!r} is not one of {', '.join(OPERATORS)}")
+    return name
+
+
+class EvalJobConfig(BaseModel):
+    """An evaluation job's `config`."""
+
+    model_config = ConfigDict(extra="forbid")  # and validated strictly: "8" is no integer
+
+    eval: EvalConfig = Field(default_factory=EvalConfig)
+    dynamics: Literal["kinematic", "bullet"] = "kinematic"
+    operator: Annotated[str, Field(max_length=32), AfterValidator(_operator)] = "steady"
+    """The scripted expert's operator model (when no policy is evaluated)."""
+
+
+class ExperimentJobConfig(BaseModel):
+    """An experiment job's `config`: worker.experiments.ExperimentConfig's fields, with
+    ranges (a test checks both list the same fields)."""
+
+    model_config = ConfigDict(extra="forbid")  # and validated strictly: "8" is no integer
+
+    task: Literal["base", "full"] = "base"
+    total_timesteps: int = Field(default=1_000_000, ge=1, le=MAX_TIMESTEPS)
+    seeds: int = Field(default=3, ge=1, le=100)
+    demos_per_level: int = Field(default=25, ge=1, le=1000)
+    algos: tuple[Literal["gail", "ppo", "bc", "td3"], ...] = Field(
+        default=("gail", "ppo", "bc", "td3"), min_length=1, max_length=4
+    )
+    diversity: tuple[Literal["low", "moderate", "high"], ...] = Field(default=("low", "moderate", "high"), max_length=3)
+    eval_episodes: int = Field(default=100, ge=1, le=100_000)
+    train_overrides: dict[str, Any] = Field(default_factory=dict)
+    """TrainConfig fields for every run, checked as a train job's `config`."""
+
+
+def config_errors(request: JobRequest) -> list[InitErrorDetails]:
+    """The validation errors of `request.config` for its kind, located from the request's root."""
+    try:
+        if request.kind == "eval":
+            EvalJobConfig.model_validate_json(json.dumps(request.config), strict=True)
+        elif request.kind == "experiment":
+            experiment = ExperimentJobConfig.model_validate_json(json.dumps(request.config), strict=True)
+            task = request.task or experiment.task
+            overrides = {**experiment.train_overrides, "algo": "ppo", "task": task, "dataset_version": None}
+            return _located(_train_errors(overrides), ("config", "train_overrides"))
+        else:
+            return _train_errors_of(request)
+    except ValidationError as error:
+        return _located(error, ("config",))
+    return []
+
+
+def _train_errors_of(request: JobRequest) -> list[InitErrorDetails]:
     if request.algo is None or request.task is None:
-        raise ValueError("a train job needs algo and task")
+        missing = [name for name in ("algo", "task") if getattr(request, name) is None]
+        return [
+            InitErrorDetails(
+                type=PydanticCustomError("missing", "a train job needs algo and task"), loc=(name,), input=None
+            )
+            for name in missing
+        ]
+    given_beside = {"algo", "task", "seed", "dataset_version"} | (
+        {"total_timesteps"} if request.total_timesteps is not None else set()
+    )
+    error = _train_errors(_train_values(request))
+    if error is None:
+        return []
+    return [
+        # A field given beside `config`, or the whole config (`__post_init__`'s checks), is
+        # located from the request's root; any other from `config`.
+        _with_loc(item, item["loc"] if not item["loc"] or item["loc"][0] in given_beside else ("config", *item["loc"]))
+        for item in error.errors()
+    ]
+
+
+def _train_errors(values: dict[str, Any]) -> ValidationError | None:
+    try:
+        _validate_train_config(values)
+    except ValidationError as error:
+        return error
+    return None
+
+
+def _located(error: ValidationError | None, prefix: tuple[str, ...]) -> list[InitErrorDetails]:
+    if error is None:
+        return []
+    return [_with_loc(item, (*prefix, *item["loc"])) for item in error.errors()]
+
+
+def _with_loc(item: Any, loc: tuple[str | int, ...]) -> InitErrorDetails:
+    """A pydantic error as the details of a new one at `loc` (its message kept as it was)."""
+    return InitErrorDetails(type=PydanticCustomError(item["type"], item["msg"]), loc=loc, input=item["input"])
+
+
+def _train_values(request: JobRequest) -> dict[str, Any]:
     values: dict[str, Any] = {**request.config}
     if request.preset is not None:
         values = {**TRAIN_PRESETS[request.preset], **values}
     values.update(algo=request.algo, task=request.task, seed=request.seed, dataset_version=request.dataset_version)
     if request.total_timesteps is not None:
         values["total_timesteps"] = request.total_timesteps
-    return TrainConfig.from_json(values)
+    return values
+
+
+def train_config(request: JobRequest) -> TrainConfig:
+    """The train job's config, validated (pydantic.ValidationError, a ValueError, if not)."""
+    if request.algo is None or request.task is None:
+        raise ValueError("a train job needs algo and task")
+    return _validate_train_config(_train_values(request))
+
+
+# -- queuing ------------------------------------------------------------------------------
 
 
 def submit_job(studio: Studio, request: JobRequest) -> Job:
-    """Validate `request` against the library and queue it."""
+    """Check `request` against the library and queue it."""
     queue = JobQueue(studio.db)
     if request.kind == "eval":
         return _submit_eval(studio, queue, request)
@@ -70,10 +215,8 @@ def submit_job(studio: Studio, request: JobRequest) -> Job:
 
 
 def _submit_eval(studio: Studio, queue: JobQueue, request: JobRequest) -> Job:
-    config: dict[str, Any] = {
-        "eval": request.config.get("eval", {}),
-        "dynamics": request.config.get("dynamics", "kinematic"),
-    }
+    settings = EvalJobConfig.model_validate_json(json.dumps(request.config), strict=True)
+    config: dict[str, Any] = {"eval": asdict(settings.eval), "dynamics": settings.dynamics}
     if request.policy_id is not None:
         try:
             policy = studio.policies.get(request.policy_id)
@@ -81,7 +224,7 @@ def _submit_eval(studio: Studio, queue: JobQueue, request: JobRequest) -> Job:
             raise NotFoundError(str(error)) from None
         config.update(policy_id=policy.id, task=policy.task)
     elif request.task is not None:
-        config.update(task=request.task, expert=True, operator=request.config.get("operator", "steady"))
+        config.update(task=request.task, expert=True, operator=settings.operator)
     else:
         raise ValueError("an eval job needs a policy_id, or a task to evaluate the scripted expert on")
     return queue.submit(JobKind.eval, config)
@@ -89,18 +232,11 @@ def _submit_eval(studio: Studio, queue: JobQueue, request: JobRequest) -> Job:
 
 def _submit_experiment(queue: JobQueue, request: JobRequest) -> Job:
     """The paper's experiment as one job (worker.experiments); `config` holds its fields."""
-    from dataclasses import asdict, fields
-
     from worker.experiments import ExperimentConfig
 
-    known = {f.name for f in fields(ExperimentConfig)}
-    unknown = set(request.config) - known
-    if unknown:
-        raise ValueError(f"unknown experiment fields {sorted(unknown)}")
-    values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in request.config.items()}
+    given = ExperimentJobConfig.model_validate_json(json.dumps(request.config), strict=True)
+    values = given.model_dump(include=set(request.config))
     if request.task is not None:
         values["task"] = request.task
     config = ExperimentConfig(**values)
-    if config.task not in ("base", "full") or config.seeds < 1 or config.total_timesteps < 1:
-        raise ValueError("an experiment needs a task (base or full), seeds >= 1 and total_timesteps >= 1")
     return queue.submit(JobKind.experiment, asdict(config))

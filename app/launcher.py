@@ -144,6 +144,7 @@ def serve(server: uvicorn.Server, on_stop: Callable[[], None] | None = None) -> 
 def run_studio(
     settings: Settings, with_viewer: bool = True, seed: bool = True, with_worker: bool = True, with_twin: bool = True
 ) -> None:
+    from app.access_cli import sign_in_banner
     from app.api.main import create_app
 
     settings.check_safe_to_serve()
@@ -167,6 +168,7 @@ def run_studio(
         children["twin's agent"] = start_twin_agent(studio, settings)
     frontend = "" if (settings.frontend_dir / "index.html").is_file() else " (UI not built: run make run)"
     print(f"\nDolly Studio is running: http://{settings.host}:{settings.port}/{frontend}", flush=True)
+    print("\n".join(sign_in_banner(settings, studio.accounts)), flush=True)
     if studio.viewer is not None:
         print(f"3D viewer: {studio.viewer.url}", flush=True)
     print("Press Ctrl-C to stop.", flush=True)

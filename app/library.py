@@ -26,6 +26,7 @@ import socket
 import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path, PurePosixPath
+from typing import BinaryIO
 
 from sqlalchemy import delete, func
 from sqlalchemy.dialects import postgresql, sqlite
@@ -37,6 +38,7 @@ from app.core.db import Database
 from app.demo_files import Demonstration
 from app.filters import DemoFilter, combine, order_by
 from app.models import (
+    TAGS_PER_DEMO_MAX,
     DatasetVersion,
     Demo,
     DemoPublic,
@@ -295,7 +297,7 @@ class DemoLibrary:
         return self._finalise(demo_id, demonstration, [INTERRUPTED_TAG], None, "")
 
     def import_upload(
-        self, content: bytes, task: str | None, operator: str, tags: Sequence[str]
+        self, content: bytes | BinaryIO, task: str | None, operator: str, tags: Sequence[str]
     ) -> tuple[str, list[int]]:
         """Validate a whole imitation-format upload, then save each trajectory as a demo.
 
@@ -438,11 +440,28 @@ class DemoLibrary:
         return [ids[name] for name in wanted]
 
     def _link_tags(self, session: Session, demo_ids: Sequence[int], tag_ids: Sequence[int]) -> None:
-        """Give every demo of `demo_ids` the tags of `tag_ids` (those it has already are kept)."""
+        """Give every demo of `demo_ids` the tags of `tag_ids` (those it has already are kept).
+
+        ConflictError (nothing is committed) when a demo would carry more than
+        TAGS_PER_DEMO_MAX tags: the one place every way of tagging passes."""
         rows: list[dict[str, object]] = [
             {"demo_id": demo_id, "tag_id": tag_id} for demo_id in sorted(demo_ids) for tag_id in sorted(tag_ids)
         ]
         self._insert_new(session, DemoTagLink, rows, ["demo_id", "tag_id"])
+        if not rows:
+            return
+        count = func.count(col(DemoTagLink.tag_id))
+        crowded = session.exec(
+            select(col(DemoTagLink.demo_id), count)
+            .where(col(DemoTagLink.demo_id).in_(demo_ids))
+            .group_by(col(DemoTagLink.demo_id))
+            .having(count > TAGS_PER_DEMO_MAX)
+            .limit(1)
+        ).first()
+        if crowded is not None:
+            session.rollback()
+            demo_id, tags = crowded
+            raise ConflictError(f"demo {demo_id} would have {tags} tags; a demo has at most {TAGS_PER_DEMO_MAX}")
 
     def _set_tags(self, session: Session, demo: Demo, names: Iterable[str]) -> None:
         """Make `names` the demo's tags: links are removed and added by statements that do

@@ -7,14 +7,20 @@ database agree.
 
 from datetime import UTC, datetime
 from enum import StrEnum
-from typing import Any
+from typing import Annotated, Any
 
+from annotated_types import Ge, Le
 from pydantic import ConfigDict, field_validator
 from sqlalchemy import JSON, Column, UniqueConstraint
 from sqlmodel import Field, Relationship, SQLModel
 
 TAG_MAX_LENGTH = 64
+TAGS_PER_DEMO_MAX = 50
+"""Tags one demo may carry (the capture page's limit too); bulk requests add or remove at most as many."""
 NOTES_MAX_LENGTH = 10_000
+MAX_ROW_ID = 2**31 - 1
+"""The largest id a row can have (PostgreSQL's INTEGER): a bigger one names nothing."""
+RowId = Annotated[int, Ge(1), Le(MAX_ROW_ID)]
 
 
 def utc_now() -> datetime:
@@ -340,32 +346,46 @@ def _clean_tags(tags: list[str] | None) -> list[str] | None:
     return cleaned
 
 
+def _absent_leaves_it(schema: dict[str, Any]) -> None:
+    schema.pop("default", None)  # not null: a field left out is left as it is
+
+
+def patch_field(**constraints: Any) -> Any:
+    """A field of a PATCH body: left out, the value stays as it is. Its default (None) is
+    never validated, but a null sent is, so a field whose type is not nullable refuses it
+    (422) instead of writing NULL into a NOT NULL column."""
+    return Field(default=None, schema_extra={"json_schema_extra": _absent_leaves_it}, **constraints)
+
+
 class DemoUpdate(SQLModel):
-    """PATCH /api/demos/{id}: only the fields given change."""
+    """PATCH /api/demos/{id}: only the fields given change. Only `rating` may be null (no rating)."""
 
     model_config = ConfigDict(extra="forbid")  # type: ignore[assignment]
 
-    tags: list[str] | None = None
-    rating: int | None = Field(default=None, ge=1, le=5)
-    notes: str | None = Field(default=None, max_length=NOTES_MAX_LENGTH)
-    excluded: bool | None = None
-    operator: str | None = Field(default=None, max_length=TAG_MAX_LENGTH)
+    tags: list[str] = patch_field(max_length=TAGS_PER_DEMO_MAX)
+    """The whole new list (at most 50, each 1 to 64 characters)."""
+    rating: int | None = patch_field(ge=1, le=5)
+    notes: str = patch_field(max_length=NOTES_MAX_LENGTH)
+    excluded: bool = patch_field()
+    operator: str = patch_field(max_length=TAG_MAX_LENGTH)
 
     _tags = field_validator("tags")(_clean_tags)
 
 
 class BulkTagRequest(SQLModel):
+    """Remove `remove`, then add `add`; a demo may end with at most 50 tags (409 otherwise)."""
+
     model_config = ConfigDict(extra="forbid")  # type: ignore[assignment]
-    ids: list[int] = Field(min_length=1, max_length=10_000)
-    add: list[str] = Field(default_factory=list)
-    remove: list[str] = Field(default_factory=list)
+    ids: list[RowId] = Field(min_length=1, max_length=10_000)
+    add: list[str] = Field(default_factory=list, max_length=TAGS_PER_DEMO_MAX)
+    remove: list[str] = Field(default_factory=list, max_length=TAGS_PER_DEMO_MAX)
 
     _add = field_validator("add", "remove")(_clean_tags)
 
 
 class BulkExcludeRequest(SQLModel):
     model_config = ConfigDict(extra="forbid")  # type: ignore[assignment]
-    ids: list[int] = Field(min_length=1, max_length=10_000)
+    ids: list[RowId] = Field(min_length=1, max_length=10_000)
     excluded: bool = True
 
 

@@ -9,6 +9,7 @@ from app.core.db import Database
 from app.datasets import DatasetStore
 from app.library import DemoLibrary
 from app.policies import PolicyRegistry
+from app.security.accounts import AccountStore
 from app.storage import storage_from_settings
 
 if TYPE_CHECKING:
@@ -16,7 +17,7 @@ if TYPE_CHECKING:
 
 
 class Studio:
-    """Database, storage, demo library, datasets and the policy registry, sharing one
+    """Database, storage, demo library, datasets, the policy registry and the accounts, sharing one
     engine and one storage (`app.storage`: the data folder, or an S3 store).
 
     Building it upgrades the database to the newest migration and marks recordings
@@ -32,6 +33,8 @@ class Studio:
         self.library = DemoLibrary(self.db, self.storage)
         self.datasets = DatasetStore(self.db, self.library)
         self.policies = PolicyRegistry(self.db, self.storage)
+        self.accounts = AccountStore(self.db, settings.resolved_secret())
+        """Users, sessions, API tokens and sign-in links (app.security)."""
         self.recovered = self.library.recover_interrupted()
         self.viewer: StudioViewer | None = None
         """The 3D view, when the studio runs with one (`dolly up`)."""

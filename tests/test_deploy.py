@@ -20,12 +20,12 @@ from urllib.parse import urlsplit
 
 import pytest
 import yaml
-from fastapi.testclient import TestClient
 from sqlalchemy.engine import make_url
 
 from app.api.main import create_app
 from app.cli import build_parser
 from app.core.config import Settings
+from tests.loopback import LoopbackClient
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPOSE = ROOT / "docker-compose.yml"
@@ -36,7 +36,11 @@ DOLLY_SERVICES = {"studio": "up", "worker": "worker", "twin": "agent"}
 """The services that run the Dolly image, and the `dolly` subcommand each runs."""
 AGENT_VARIABLES = {"DOLLY_AGENT_TOKEN"}
 """DOLLY_* variables that are no Settings field: `dolly agent` reads its token itself."""
-ENVIRONMENT = {"POSTGRES_PASSWORD": "a-password", "DOLLY_SECRET_KEY": "a-secret-of-our-own"}
+ENVIRONMENT = {
+    "POSTGRES_PASSWORD": "a-password",
+    "DOLLY_SECRET_KEY": "0123456789abcdef-a-secret-of-our-own",
+    "DOLLY_ALLOWED_HOSTS": "studio.lab.example",
+}
 """What a user puts in .env: the two variables the compose file insists on."""
 
 _VARIABLE = re.compile(r"\$\$|\$\{(?P<name>[A-Za-z_]\w*)(?:(?P<op>:?[-?])(?P<arg>[^}]*))?\}")
@@ -209,7 +213,13 @@ def test_dolly_variables_are_real_settings_and_the_secret_is_required(compose, d
     assert not {v for v in image_variables if v.startswith("DOLLY_")} - known
 
     studio = compose["services"]["studio"]["environment"]
-    Settings(host=studio["DOLLY_HOST"], secret_key=studio["DOLLY_SECRET_KEY"]).check_safe_to_serve()
+    served = Settings(
+        host=studio["DOLLY_HOST"], secret_key=studio["DOLLY_SECRET_KEY"], allowed_hosts=studio["DOLLY_ALLOWED_HOSTS"]
+    )
+    served.check_safe_to_serve()
+    assert not served.local_mode  # beyond loopback: accounts
+    # The twin's agent reaches the studio as `studio`; browsers by the names in .env.
+    assert {"studio", "studio.lab.example"} <= served.host_allow_list
     with pytest.raises(MissingVariableError, match="DOLLY_SECRET_KEY"):
         interpolate(yaml.safe_load(COMPOSE.read_text()), {"POSTGRES_PASSWORD": "a-password"})
 
@@ -242,7 +252,7 @@ def test_healthchecks_ask_a_route_that_answers(compose, dockerfile, settings):
     paths = {m for check in (image_check, studio_check) for m in re.findall(r"127\.0\.0\.1:[^/]+(/[\w/]+)", check)}
     assert paths == {"/api/health"}
     app = create_app(settings)
-    with TestClient(app) as client:
+    with LoopbackClient(app) as client:
         answer = client.get(paths.pop())
     assert answer.status_code == 200 and answer.json()["status"] == "ok"
 

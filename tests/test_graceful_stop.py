@@ -66,8 +66,9 @@ class Output:
                 raise AssertionError(f"no line with {text!r}; the output:\n{''.join(self.lines)}")
 
 
-def sigterm_and_time(process: subprocess.Popen[str]) -> float:
-    """SIGTERM `process`, require it gone within STOP_WITHIN_S; returns how long it took."""
+def sigterm_and_time(process: subprocess.Popen[str], output: Output | None = None) -> float:
+    """SIGTERM `process`, require it gone within STOP_WITHIN_S; returns how long it took.
+    With its `output`, a failure shows what the process said."""
     sent = time.monotonic()
     process.send_signal(signal.SIGTERM)
     try:
@@ -75,7 +76,8 @@ def sigterm_and_time(process: subprocess.Popen[str]) -> float:
     except subprocess.TimeoutExpired:
         process.kill()
         process.wait()
-        raise AssertionError(f"still running {STOP_WITHIN_S:.0f} s after SIGTERM") from None
+        said = f"; its output:\n{output.text[-4000:]}" if output is not None else ""
+        raise AssertionError(f"still running {STOP_WITHIN_S:.0f} s after SIGTERM{said}") from None
     took = time.monotonic() - sent
     print(f"{process.args}: stopped {took:.2f} s after SIGTERM, status {process.returncode}")
     return took

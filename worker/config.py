@@ -3,37 +3,84 @@
 Every hyperparameter of a training run is here, so that a job can be run again from its
 row alone. Defaults follow the paper where it gives them (GAIL learning rate 1e-4,
 batch 64, 1M steps) and measurements on this machine elsewhere (docs/training.md).
+
+Each field's annotation carries its range (pydantic `Field` metadata, which the
+dataclasses themselves ignore): `validate_train_config` checks a config sent to the
+studio against them, field by field, before a job is queued. The ranges are sanity
+bounds (finite, positive, no more than a machine can hold), not each learner's own
+finer rules, which a job that breaks them reports when it fails.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any
+from functools import cache
+from typing import Annotated, Any
+
+from pydantic import AfterValidator, ConfigDict, Field, TypeAdapter
 
 ALGOS = ("gail", "ppo", "bc", "td3")
 TASKS = ("base", "full")
 DEMO_ALGOS = frozenset({"gail", "bc"})
 """Algorithms that learn from demonstrations (and so need a dataset version)."""
+DYNAMICS = ("kinematic", "bullet")
+"""As robot.config.DYNAMICS_NAMES (not imported: this module must stay light)."""
+MAX_TIMESTEPS = 1_000_000_000
+MAX_ID = 2**31 - 1
+STRICT = ConfigDict(extra="forbid")
+"""Unknown fields are refused (pydantic reads `__pydantic_config__` on a stdlib dataclass)."""
+
+
+def _one_of(*choices: str) -> AfterValidator:
+    def check(value: str) -> str:
+        if value not in choices:
+            raise ValueError(f"{value[:64]!r} is not one of {', '.join(choices)}")
+        return value
+
+    return AfterValidator(check)
+
+
+def _start_spec(value: str) -> str:
+    from robot.starts import validate_start_spec  # here: robot.starts pulls numpy in
+
+    return validate_start_spec(value)
+
+
+LearningRate = Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)]
+Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+"""A discount, a GAE lambda, a Polyak coefficient."""
+Coefficient = Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)]
+"""A loss weight, a clip range, a noise scale."""
+Count = Annotated[int, Field(ge=1, le=1_000_000)]
+"""Steps, epochs, batch sizes, updates: at least one."""
+BufferSize = Annotated[int, Field(ge=1, le=100_000_000)]
+Steps = Annotated[int, Field(ge=1, le=MAX_TIMESTEPS)]
+Seed = Annotated[int, Field(ge=0, le=MAX_ID)]
+NetArch = Annotated[tuple[Annotated[int, Field(ge=1, le=4096)], ...], Field(max_length=16)]
+"""Hidden layer widths: at most 16 layers of at most 4096 units."""
 
 
 @dataclass(frozen=True)
 class PPOConfig:
     """The PPO learner: the baseline on the handcrafted reward, and GAIL's generator."""
 
-    learning_rate: float = 1e-4
+    __pydantic_config__ = STRICT
+
+    learning_rate: LearningRate = 1e-4
     """The paper's (for GAIL; the PPO baseline uses the same, as the paper compares them)."""
-    n_steps: int = 256
+    n_steps: Count = 256
     """Steps per env per rollout: 256 x 8 envs = 2048 transitions per update."""
-    batch_size: int = 64
+    batch_size: Count = 64
     """The paper's minibatch size."""
-    n_epochs: int = 5
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    net_arch: tuple[int, ...] = (64, 64)
+    n_epochs: Count = 5
+    gamma: Fraction = 0.99
+    gae_lambda: Fraction = 0.95
+    clip_range: Coefficient = 0.2
+    ent_coef: Coefficient = 0.0
+    vf_coef: Coefficient = 0.5
+    max_grad_norm: Coefficient = 0.5
+    net_arch: NetArch = (64, 64)
     """Hidden layers of the policy and value networks."""
 
 
@@ -41,62 +88,70 @@ class PPOConfig:
 class GAILConfig:
     """The discriminator side of GAIL (imitation's `GAIL` with a `BasicRewardNet`)."""
 
-    demo_batch_size: int = 512
+    __pydantic_config__ = STRICT
+
+    demo_batch_size: Count = 512
     """Expert transitions per discriminator update."""
-    n_disc_updates_per_round: int = 4
-    gen_replay_buffer_capacity: int = 4096
+    n_disc_updates_per_round: Count = 4
+    gen_replay_buffer_capacity: BufferSize = 4096
     """Generator transitions the discriminator samples from (two rounds' worth)."""
-    disc_learning_rate: float = 1e-4
-    reward_net_arch: tuple[int, ...] = (32, 32)
-    generator_reward: str = "logit"
+    disc_learning_rate: LearningRate = 1e-4
+    reward_net_arch: NetArch = (32, 32)
+    generator_reward: Annotated[str, _one_of("logit", "softplus")] = "logit"
     """What the generator is paid: "logit" (log D - log(1 - D)) or "softplus" (imitation's
     -log(1 - D)). See worker.algorithms.gail.LogitRewardGAIL."""
-    episode_ends: str = "truncate"
+    episode_ends: Annotated[str, _one_of("truncate", "truncate_success", "terminate")] = "truncate"
     """How an episode's end reaches the generator: "truncate" (every end; PPO bootstraps the
     final state's value), "truncate_success" (only a completed shot) or "terminate"
     (imitation's usual). See worker.algorithms.horizon."""
-    bc_warm_start_epochs: int = 0
+    bc_warm_start_epochs: Annotated[int, Field(ge=0, le=100_000)] = 0
     """Epochs of BC on the demos before GAIL starts (0: none). imitation#582 reports GAIL
     below BC without a warm start on some tasks."""
 
 
 @dataclass(frozen=True)
 class BCConfig:
-    n_epochs: int = 30
+    __pydantic_config__ = STRICT
+
+    n_epochs: Count = 30
     """Passes over the demos. BC's progress counts epochs, not env steps."""
-    batch_size: int = 64
-    learning_rate: float = 1e-3
-    ent_weight: float = 1e-3
-    l2_weight: float = 0.0
-    net_arch: tuple[int, ...] = (64, 64)
+    batch_size: Count = 64
+    learning_rate: LearningRate = 1e-3
+    ent_weight: Coefficient = 1e-3
+    l2_weight: Coefficient = 0.0
+    net_arch: NetArch = (64, 64)
 
 
 @dataclass(frozen=True)
 class TD3Config:
     """TD3 on the handcrafted reward: the predecessor paper's method."""
 
-    learning_rate: float = 1e-3
-    buffer_size: int = 200_000
-    learning_starts: int = 5_000
-    batch_size: int = 256
-    tau: float = 0.005
-    gamma: float = 0.99
-    train_freq: int = 4
+    __pydantic_config__ = STRICT
+
+    learning_rate: LearningRate = 1e-3
+    buffer_size: BufferSize = 200_000
+    learning_starts: Annotated[int, Field(ge=0, le=MAX_TIMESTEPS)] = 5_000
+    batch_size: Count = 256
+    tau: Fraction = 0.005
+    gamma: Fraction = 0.99
+    train_freq: Count = 4
     """Env steps per env between gradient updates."""
-    gradient_steps: int = -1
+    gradient_steps: Annotated[int, Field(ge=-1, le=1_000_000)] = -1
     """Updates after each collection: -1 is one per env step collected (SB3's ratio); a
     positive number caps them, trading sample efficiency for wall time (TD3's updates,
     not the env, are its cost on a CPU: see docs/benchmarks.md)."""
-    action_noise_std: float = 0.2
-    net_arch: tuple[int, ...] = (256, 256)
+    action_noise_std: Coefficient = 0.2
+    net_arch: NetArch = (256, 256)
 
 
 @dataclass(frozen=True)
 class EvalConfig:
-    episodes: int = 100
+    __pydantic_config__ = STRICT
+
+    episodes: Annotated[int, Field(ge=1, le=100_000)] = 100
     """Evaluation episodes: 20 each from left, centre and right, the rest from random starts."""
-    per_canonical_start: int = 20
-    seed: int = 10_000
+    per_canonical_start: Annotated[int, Field(ge=0, le=100_000)] = 20
+    seed: Seed = 10_000
     """Evaluation episodes use their own seeds, never the training's."""
 
 
@@ -104,28 +159,31 @@ class EvalConfig:
 class TrainConfig:
     """Everything a training job needs."""
 
-    algo: str
+    __pydantic_config__ = STRICT
+
+    algo: Annotated[str, _one_of(*ALGOS)]
     """gail | ppo | bc | td3"""
-    task: str
+    task: Annotated[str, _one_of(*TASKS)]
     """base | full"""
-    total_timesteps: int = 1_000_000
+    total_timesteps: Steps = 1_000_000
     """Env steps (for BC, which steps no env, the epoch budget is `bc.n_epochs`)."""
-    seed: int = 0
-    dataset_version: int | None = None
+    seed: Seed = 0
+    dataset_version: Annotated[int, Field(ge=1, le=MAX_ID)] | None = None
     """The dataset version of the demonstrations (GAIL and BC)."""
-    n_envs: int = 8
-    vec_env: str = "dummy"
+    n_envs: Annotated[int, Field(ge=1, le=64)] = 8
+    """Envs stepped side by side (64 at most: each is a simulator in memory, or a process)."""
+    vec_env: Annotated[str, _one_of("dummy", "subproc")] = "dummy"
     """dummy | subproc. The kinematic env steps in ~70 us, less than a pipe round trip,
     so envs in the learner's process are faster here (docs/training.md); subproc pays off
     with the bullet dynamics."""
-    torch_threads: int = 2
+    torch_threads: Annotated[int, Field(ge=1, le=256)] = 2
     """Both cores go to the network updates."""
-    dynamics: str = "kinematic"
-    start: str = "random"
+    dynamics: Annotated[str, _one_of(*DYNAMICS)] = "kinematic"
+    start: Annotated[str, Field(min_length=1, max_length=16), AfterValidator(_start_spec)] = "random"
     """Start spec of the training envs (robot.starts)."""
-    checkpoint_every: int = 50_000
+    checkpoint_every: Steps = 50_000
     """Steps between checkpoints; a resumed job continues from the last one."""
-    report_every: int = 2_048
+    report_every: Steps = 2_048
     """Steps between progress and metric reports."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     gail: GAILConfig = field(default_factory=GAILConfig)
@@ -179,6 +237,21 @@ class TrainConfig:
 
     def with_overrides(self, **changes: Any) -> TrainConfig:
         return replace(self, **changes)
+
+
+@cache
+def _train_config_adapter() -> TypeAdapter[TrainConfig]:
+    return TypeAdapter(TrainConfig)
+
+
+def validate_train_config(data: dict[str, Any]) -> TrainConfig:
+    """The TrainConfig of JSON-like `data` (nested parts as objects), every field checked
+    against its type and range, strictly: "8" is no integer, 8.5 no count, NaN no rate.
+
+    Raises pydantic.ValidationError naming each bad field by its path (`("ppo",
+    "learning_rate")`); the checks of `__post_init__` are reported at the config's root.
+    """
+    return _train_config_adapter().validate_json(json.dumps(data), strict=True)
 
 
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {

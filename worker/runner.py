@@ -16,6 +16,7 @@ short: the process exits, and the job is left for the queue the same way.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import socket
@@ -32,10 +33,14 @@ from worker.context import JobCancelledError, JobContext
 
 POLL_S = 1.0
 """How often an idle worker looks for a job."""
-STOP_DEADLINE_S = 7.0
+STOP_DEADLINE_S = 6.0
 """After SIGTERM the worker exits within this, whatever its job or its database is doing:
 before `docker stop` kills it (after 10 s; `dolly up` after 8), and saying why. A training
 job notices a stop within about a second; the deadline is for the rest."""
+LAST_RESORT_S = 1.5
+"""After the deadline, if it could not run (its timer needs the GIL, and a main thread
+stuck in C may hold it): faulthandler's own thread, which needs no GIL, prints every
+thread's stack (where it was stuck) and exits."""
 STOP_DEADLINE_EXIT_STATUS = 1
 """The exit status of a worker that had to be cut short by `STOP_DEADLINE_S`."""
 
@@ -182,6 +187,7 @@ class Worker:
                 self._deadline = threading.Timer(STOP_DEADLINE_S, self._stop_now)
                 self._deadline.daemon = True
                 self._deadline.start()
+                faulthandler.dump_traceback_later(STOP_DEADLINE_S + LAST_RESORT_S, exit=True)
         self.stop(signum, frame)
 
     def _watch_signals(self, wakeup: int) -> None:
@@ -216,6 +222,7 @@ class Worker:
         """The stop finished: nothing is left for the deadline to cut short."""
         if self._deadline is not None:
             self._deadline.cancel()
+            faulthandler.cancel_dump_traceback_later()
 
     def close(self) -> None:
         self.studio.close()

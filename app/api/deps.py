@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, HTTPException, Request, status
+from starlette.requests import HTTPConnection
 
 from app.robots.hub import RobotHub
+from app.security.principal import Principal, Role
 from app.studio import Studio
 
 
@@ -33,3 +36,35 @@ def bearer_token(authorization: str | None) -> str | None:
     scheme, _, token = authorization.strip().partition(" ")
     token = token.strip()
     return token if scheme.lower() == "bearer" and token else None
+
+
+def current_principal(connection: HTTPConnection) -> Principal:
+    """Who the request acts as, as the request guard (app.security.guard) found it."""
+    principal = connection.scope.get("state", {}).get("principal")
+    if not isinstance(principal, Principal):
+        raise HTTPException(
+            status.HTTP_401_UNAUTHORIZED, "sign in or send an API token", headers={"WWW-Authenticate": "Bearer"}
+        )
+    return principal
+
+
+PrincipalDep = Annotated[Principal, Depends(current_principal)]
+
+
+def require_role(needed: Role) -> Callable[[Principal], Principal]:
+    """A dependency refusing (403) a principal whose role is below `needed`."""
+
+    def check(principal: PrincipalDep) -> Principal:
+        if not principal.allows(needed):
+            raise HTTPException(
+                status.HTTP_403_FORBIDDEN,
+                f"this needs the {needed.value} role; {principal.name} is {principal.role.value}",
+            )
+        return principal
+
+    return check
+
+
+AdminOnly = Depends(require_role(Role.admin))
+"""`dependencies=[AdminOnly]` on a route: only admins (the guard already requires operator
+for every POST, PUT, PATCH and DELETE, and viewer for every other request)."""

@@ -17,11 +17,28 @@ from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.api.routes import agent, datasets, demos, health, jobs, live, policies, robots, runs, teleop, viewer
+from app.api.routes import (
+    access,
+    agent,
+    auth,
+    datasets,
+    demos,
+    health,
+    jobs,
+    live,
+    policies,
+    robots,
+    runs,
+    teleop,
+    viewer,
+)
+from app.api.validation import document_error_responses, install_input_validation
 from app.core.config import Settings, get_settings
 from app.demo_files import DemoFileError
 from app.library import ConflictError, NotFoundError
 from app.robots.hub import RobotHub
+from app.security.accounts import AccountStore
+from app.security.guard import RequestGuard
 from app.storage import StorageError
 from app.studio import Studio
 
@@ -105,9 +122,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         log.error("%s %s: %s", request.method, request.url.path, error, exc_info=error)
         return JSONResponse(status_code=507, content={"detail": str(error)})
 
+    # Middleware added later runs earlier: unexpected errors outermost, then the guard
+    # (Host, Origin, who is asking), then the body limits and checks of bad input.
+    install_input_validation(app, settings)
+    app.add_middleware(RequestGuard, settings=settings, accounts=_accounts_of)
     app.add_middleware(AnswerUnexpectedErrors)
 
     app.include_router(health.router, prefix="/api")
+    app.include_router(auth.router, prefix="/api")
+    app.include_router(access.router, prefix="/api")
     app.include_router(demos.router, prefix="/api")
     app.include_router(datasets.router, prefix="/api")
     app.include_router(jobs.router, prefix="/api")
@@ -119,7 +142,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(agent.router)
     app.include_router(live.router)
     _serve_frontend(app, settings.frontend_dir)
+    document_error_responses(app)
     return app
+
+
+def _accounts_of(scope: Scope) -> AccountStore:
+    # Looked up per request, not captured: tests swap the studio in after create_app.
+    accounts: AccountStore = scope["app"].state.studio.accounts
+    return accounts
 
 
 FRONTEND_MISSING = """<!doctype html><title>Dolly Studio</title>

@@ -16,8 +16,11 @@ from the standard `AWS_*` variables); the data folder then keeps the SQLite data
 from __future__ import annotations
 
 import ipaddress
+import os
+import secrets
 from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -25,7 +28,17 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from app.teleop.mapping import StickMapping
 
 DEFAULT_SECRET_KEY = "change-this-secret"
-"""The shipped secret: fine on loopback, refused anywhere else."""
+"""The secret shipped before the studio made its own; refused beyond loopback."""
+KNOWN_SECRETS = frozenset(
+    {DEFAULT_SECRET_KEY, "changeme", "change-me", "secret", "dolly", "password", "dev", "test", "example"}
+)
+"""Secrets seen in examples and defaults: nobody's own, so refused beyond loopback."""
+SECRET_MIN_BYTES = 32
+SECRET_FILE = "secret_key"
+"""In the data folder: the secret the studio made itself (loopback, DOLLY_SECRET_KEY unset)."""
+MAKE_A_SECRET = 'python -c "import secrets; print(secrets.token_urlsafe(32))"'
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1")
+WILDCARD_BINDS = ("0.0.0.0", "::", "")
 
 
 def is_loopback(host: str) -> bool:
@@ -46,8 +59,21 @@ class Settings(BaseSettings):
     """SQLAlchemy URL; defaults to SQLite at `<data_dir>/studio.db`."""
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=1, le=65535)
-    secret_key: str = DEFAULT_SECRET_KEY
-    """Signs tokens; must be changed before the server binds beyond loopback."""
+    secret_key: str | None = None
+    """Signs the session cookies. Unset on loopback, the studio makes one and keeps it in
+    `<data_dir>/secret_key`; beyond loopback it must be set: 32 bytes or more, your own."""
+    auth: Literal["auto", "local", "accounts"] = "auto"
+    """`local`: the loopback single-user mode (a browser signs in with the one-time link
+    `dolly up` prints; scripts on this machine need no token); `accounts`: sign in or an
+    API token for every request; `auto`: local on loopback, accounts beyond."""
+    allowed_hosts: str = ""
+    """Comma-separated host names the studio serves under, besides the loopback names and
+    DOLLY_HOST (the Host header of every request must be one: this defeats DNS rebinding)."""
+    allowed_origins: str = ""
+    """Comma-separated origins (`https://studio.example.com`) whose pages may send changes and
+    open WebSockets, besides the studio's own."""
+    secure_cookies: bool = False
+    """Send the session cookie only over HTTPS (set it behind a TLS proxy)."""
     max_upload_mb: float = Field(default=200.0, gt=0)
     """Largest accepted upload (dataset imports), in megabytes."""
     recorder_flush_steps: int = Field(default=30, ge=1)
@@ -102,13 +128,71 @@ class Settings(BaseSettings):
     def max_upload_bytes(self) -> int:
         return int(self.max_upload_mb * 1024 * 1024)
 
+    @property
+    def local_mode(self) -> bool:
+        """The loopback single-user mode (see `auth`)."""
+        if self.auth == "auto":
+            return is_loopback(self.host)
+        return self.auth == "local"
+
+    @property
+    def host_allow_list(self) -> frozenset[str]:
+        """Host names (no port) a request's Host header may name; `*` allows any."""
+        names = {*LOOPBACK_HOSTS, *_comma_list(self.allowed_hosts)}
+        if self.host not in WILDCARD_BINDS:
+            names.add(self.host)
+        return frozenset(name.lower().strip("[]") for name in names)
+
+    @property
+    def origin_allow_list(self) -> frozenset[str]:
+        return frozenset(origin.rstrip("/").lower() for origin in _comma_list(self.allowed_origins))
+
+    def resolved_secret(self) -> str:
+        """DOLLY_SECRET_KEY, or the studio's own from the data folder (made on first use)."""
+        if self.secret_key:
+            return self.secret_key
+        path = self.data_dir / SECRET_FILE
+        if not path.is_file():
+            self.data_dir.mkdir(parents=True, exist_ok=True)
+            # Written under a temporary name with 0600 and renamed: a second process never
+            # reads half a secret, and no other user on the machine reads it at all.
+            temporary = path.with_name(f".{SECRET_FILE}.{os.getpid()}")
+            descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            with os.fdopen(descriptor, "w") as file:
+                file.write(secrets.token_urlsafe(SECRET_MIN_BYTES))
+            try:
+                os.link(temporary, path)  # fails if another process made it first: keep theirs
+            except FileExistsError:
+                pass
+            finally:
+                temporary.unlink()
+        return path.read_text().strip()
+
     def check_safe_to_serve(self) -> None:
-        """Refuse to bind beyond loopback while the secret is the shipped default."""
-        if not is_loopback(self.host) and self.secret_key == DEFAULT_SECRET_KEY:
+        """Refuse to serve beyond loopback without a strong secret of one's own, or in the
+        single-user mode (which trusts whoever can reach the port)."""
+        if is_loopback(self.host):
+            return
+        secret = self.secret_key or ""
+        how = f"make one with: {MAKE_A_SECRET}"
+        if not secret:
+            raise ValueError(f"refusing to serve on {self.host}: set DOLLY_SECRET_KEY beyond loopback ({how})")
+        if secret.strip().lower() in KNOWN_SECRETS:
+            raise ValueError(f"refusing to serve on {self.host}: DOLLY_SECRET_KEY is a published example ({how})")
+        if len(secret.encode()) < SECRET_MIN_BYTES:
             raise ValueError(
-                f"refusing to serve on {self.host}: set DOLLY_SECRET_KEY to a secret of your own "
-                "before binding beyond loopback"
+                f"refusing to serve on {self.host}: DOLLY_SECRET_KEY has {len(secret.encode())} bytes, "
+                f"at least {SECRET_MIN_BYTES} are needed ({how})"
             )
+        if self.local_mode:
+            raise ValueError(
+                f"refusing to serve on {self.host} with DOLLY_AUTH=local: the single-user mode is for "
+                "loopback only (unset DOLLY_AUTH, or set it to accounts)"
+            )
+
+
+def _comma_list(text: str) -> list[str]:
+    return [item.strip() for item in text.split(",") if item.strip()]
 
 
 @lru_cache

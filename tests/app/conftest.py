@@ -11,7 +11,6 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 
 from app.api.main import create_app
 from app.demo_files import Demonstration
@@ -21,6 +20,7 @@ from robot.envs.dolly_in import DollyInEnv
 from robot.evaluation import run_episode
 from robot.expert import ScriptedExpert
 from robot.spaces import ACTION_FIELDS
+from tests.loopback import LoopbackClient
 
 
 def record_expert(
@@ -74,17 +74,17 @@ def add_demo(studio: Studio, expert_takes) -> Callable[..., Demo]:
 
 
 @contextmanager
-def api_on(studio: Studio) -> Iterator[TestClient]:
+def api_on(studio: Studio) -> Iterator[LoopbackClient]:
     """The API served on `studio` itself (the same database and storage the test writes to)."""
     app = create_app(studio.settings)
     app.state.studio.close()
     app.state.studio = studio
-    with TestClient(app) as test_client:
+    with LoopbackClient(app) as test_client:
         yield test_client
 
 
 @pytest.fixture
-def client(studio: Studio) -> Iterator[TestClient]:
+def client(studio: Studio) -> Iterator[LoopbackClient]:
     """The API on the test's studio (the same database the fixtures write to)."""
     with api_on(studio) as test_client:
         yield test_client

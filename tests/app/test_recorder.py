@@ -17,6 +17,7 @@ from app.recorder import Recorder, RecorderError
 from app.studio import Studio
 from robot.envs.dolly_in import DollyInEnv
 from robot.expert import ScriptedExpert
+from tests.loopback import LoopbackClient
 
 pytestmark = pytest.mark.both_databases  # SQLite and PostgreSQL
 
@@ -161,12 +162,11 @@ def test_a_recording_killed_mid_demo_is_recoverable(settings):
 
 
 def test_an_interrupted_recording_can_be_discarded_through_the_api(settings):
-    from fastapi.testclient import TestClient
 
     from app.api.main import create_app
 
     demo_id = kill_mid_take(settings)
-    with TestClient(create_app(settings)) as client:
+    with LoopbackClient(create_app(settings)) as client:
         listed = client.get("/api/demos?status=incomplete").json()
         assert [item["id"] for item in listed["items"]] == [demo_id]
         assert client.delete(f"/api/demos/{demo_id}").status_code == 200  # to the trash, as any demo

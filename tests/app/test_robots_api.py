@@ -16,7 +16,6 @@ from typing import Any
 import cv2
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 from sqlalchemy import text
 from starlette.websockets import WebSocketDisconnect
 
@@ -29,6 +28,7 @@ from app.robots.shadow import steps_for
 from robot.agent import protocol as p
 from robot.agent.policy import OnnxPolicy, RobotProfile
 from robot.envs.dolly_in import DollyInEnv
+from tests.loopback import LoopbackClient
 
 pytestmark = pytest.mark.both_databases  # SQLite and PostgreSQL
 
@@ -48,8 +48,8 @@ def onnx_file(tmp_path_factory) -> Path:
 
 
 @pytest.fixture
-def client(settings) -> Iterator[TestClient]:
-    with TestClient(create_app(settings)) as test_client:
+def client(settings) -> Iterator[LoopbackClient]:
+    with LoopbackClient(create_app(settings)) as test_client:
         yield test_client
 
 
@@ -76,7 +76,7 @@ def add_policy(client, onnx_file) -> Callable[..., int]:
     return add
 
 
-def register(client: TestClient, name: str = "rosie", backend: str = "twin") -> tuple[int, str]:
+def register(client: LoopbackClient, name: str = "rosie", backend: str = "twin") -> tuple[int, str]:
     answer = client.post("/api/robots", json={"name": name, "backend": backend})
     assert answer.status_code == 201, answer.text
     return answer.json()["id"], answer.json()["token"]
@@ -111,11 +111,11 @@ def wait_until(check: Callable[[], Any], timeout_s: float = 60.0) -> Any:
     raise AssertionError("timed out waiting")
 
 
-def robot(client: TestClient, robot_id: int) -> dict:
+def robot(client: LoopbackClient, robot_id: int) -> dict:
     return client.get(f"/api/robots/{robot_id}").json()
 
 
-def heard_online(client: TestClient, ws, robot_id: int) -> dict:
+def heard_online(client: LoopbackClient, ws, robot_id: int) -> dict:
     """The robot once it shows online, heartbeating before each look: one look soon enough
     after a heartbeat suffices, however slow the machine (a fixed wait could miss it)."""
 
@@ -140,7 +140,7 @@ def expect_close(ws, code: int) -> None:
     assert closed.value.code == code
 
 
-def deploy_ready(client: TestClient, ws, robot_id: int, token: str, policy_id: int) -> dict:
+def deploy_ready(client: LoopbackClient, ws, robot_id: int, token: str, policy_id: int) -> dict:
     """Deploy and answer as an agent does: fetch both files with the token, check, report ready."""
     answer = client.post(f"/api/robots/{robot_id}/deploy", json={"policy_id": policy_id})
     assert answer.status_code == 202, answer.text
@@ -418,7 +418,11 @@ def test_a_run_fails_when_its_agent_goes_away(client, add_policy):
         run_id = client.post(f"/api/robots/{robot_id}/run", json={"start": "P3"}).json()["id"]
         ws.send_json({"type": "run_started", "run_id": run_id, "start": "P3"})
         ws.send_json({"type": "safety", "run_id": run_id, "event": "clamped", "detail": "speed", "step": 0})
-        wait_until(lambda: client.get(f"/api/runs/{run_id}").json()["status"] == "running")
+        # Gone only once the studio took the event in: TestClient's exit cancels a handler
+        # still saving it (a real server reads what arrived before the disconnect).
+        wait_until(
+            lambda: (run := client.get(f"/api/runs/{run_id}").json())["status"] == "running" and run["safety_events"]
+        )
     failed = wait_until(lambda: (r := client.get(f"/api/runs/{run_id}").json())["status"] == "failed" and r)
     assert "disconnected" in failed["reason"]
     assert [e["event"] for e in failed["safety_events"]] == ["clamped"]
@@ -539,7 +543,7 @@ def test_an_agent_that_answers_a_run_with_an_error_fails_it(client, add_policy):
 
 def test_runs_that_a_stopped_server_left_running_are_failed_on_restart(tmp_path):
     settings = Settings(data_dir=tmp_path / "data")
-    with TestClient(create_app(settings)) as client:
+    with LoopbackClient(create_app(settings)) as client:
         from app.robots.runs import RunStore
 
         robot_id, _ = register(client)
@@ -547,7 +551,7 @@ def test_runs_that_a_stopped_server_left_running_are_failed_on_restart(tmp_path)
         store = RunStore(studio.db, studio.storage)
         run = store.create(robot_id, policy_id=1, start="P3", seed=0)
         store.update(run.id, status="running")  # as a server killed mid-run leaves it
-    with TestClient(create_app(settings)) as client:
+    with LoopbackClient(create_app(settings)) as client:
         restarted = client.get(f"/api/runs/{run.id}").json()
         assert restarted["status"] == "failed" and "studio stopped" in restarted["reason"]
         assert restarted["series"]["real"]["t"] == []
@@ -613,7 +617,9 @@ def test_the_robot_routes_are_in_the_openapi_spec_with_their_models(client):
 
 
 def test_a_robot_that_stops_heartbeating_shows_offline_while_still_connected(tmp_path):
-    with TestClient(create_app(Settings(data_dir=tmp_path / "data", agent_heartbeat_s=0.2))) as client:
+    with LoopbackClient(
+        create_app(Settings(data_dir=tmp_path / "data", agent_heartbeat_s=0.2)), base_url="http://127.0.0.1"
+    ) as client:
         robot_id, token = register(client)
         with client.websocket_connect("/ws/agent", headers=bearer(token)) as ws:
             assert hello(ws)["heartbeat_s"] == 0.2

@@ -11,7 +11,6 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 
 from app import demo_files
 from app.api.main import create_app
@@ -20,6 +19,7 @@ from app.library import NotFoundError
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping, apply_deadzone, rate_limited, target_action
 from app.teleop.session import FRAME_HEIGHT, FRAME_WIDTH, SessionError, TeleopSession
+from tests.loopback import LoopbackClient
 
 FORWARD = [0.0, -1.0, 0.0, 0.0]  # left stick pushed up
 DEADMAN = [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]  # LB held
@@ -283,7 +283,7 @@ def test_closing_while_the_take_cannot_be_written_keeps_what_was_flushed(studio)
 
 @pytest.fixture
 def app_client(settings):
-    with TestClient(create_app(settings)) as client:
+    with LoopbackClient(create_app(settings)) as client:
         yield client
 
 
@@ -336,7 +336,10 @@ def is_telemetry(condition: Callable[[dict], bool]) -> Callable[[dict], bool]:
 
 def test_websocket_a_failed_flush_is_told_paused_and_resumed_with_nothing_lost(settings):
     settings = settings.model_copy(update={"recorder_flush_steps": 10})  # flushes every third of a second
-    with TestClient(create_app(settings)) as client, client.websocket_connect("/ws/teleop") as ws:
+    with (
+        LoopbackClient(create_app(settings)) as client,
+        client.websocket_connect("/ws/teleop") as ws,
+    ):
         assert ws.receive_json()["type"] == "hello"
         ws.send_text(json.dumps({"type": "record", "operator": "ana"}))
         read_until(ws, is_telemetry(lambda r: r["steps"] >= 10))  # the first flush made the demos folder

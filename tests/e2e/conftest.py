@@ -2,7 +2,9 @@
 
 Screenshots go to `test-artifacts/` (kept by CI). A virtual gamepad replaces
 `navigator.getGamepads` before the page loads; the test moves its sticks through
-`window.__pad`.
+`window.__pad`. The studio runs with its auth on, as a user's does: the `page` fixture signs
+the browser in with a fresh one-time link (`sign_in`), as a user opens the one `dolly up`
+printed; scripts on loopback (no Origin, no Sec-Fetch-*) act as the local user.
 """
 
 from __future__ import annotations
@@ -72,16 +74,19 @@ def studio_output(process: subprocess.Popen[str]) -> str:
     return log.read_text(errors="replace") if log is not None and log.exists() else ""
 
 
-def start_studio(data_dir: Path) -> tuple[subprocess.Popen[str], Studio]:
-    """`dolly up` on free loopback ports, once it answers."""
+def start_studio(
+    data_dir: Path, extra_env: dict[str, str] | None = None, extra_args: tuple[str, ...] = ()
+) -> tuple[subprocess.Popen[str], Studio]:
+    """`dolly up` on free loopback ports, once it answers (`extra_env`: e.g. DOLLY_AUTH;
+    `extra_args`: e.g. --no-worker)."""
     assert UI_BUILT.exists(), "the UI is not built: run `make test` (it builds frontend/dist first)"
     port, viewer_port = free_port(), free_port()
-    env = {**os.environ, "DOLLY_DATA_DIR": str(data_dir)}
+    env = {**os.environ, "DOLLY_DATA_DIR": str(data_dir), **(extra_env or {})}
     data_dir.parent.mkdir(parents=True, exist_ok=True)
     log = data_dir.parent / f"dolly-up-{port}.log"
     with log.open("w") as output:
         process = subprocess.Popen(
-            [DOLLY, "up", "--port", str(port), "--viewer-port", str(viewer_port), "--no-samples"],
+            [DOLLY, "up", "--port", str(port), "--viewer-port", str(viewer_port), "--no-samples", *extra_args],
             env=env,
             stdout=output,
             stderr=subprocess.STDOUT,
@@ -115,6 +120,30 @@ def stop_studio(process: subprocess.Popen[str]) -> None:
     assert process.returncode == 0, studio_output(process)
 
 
+def sign_in_link(studio: Studio, user: str | None = None) -> str:
+    """A fresh one-time sign-in link, as `dolly login-link` makes one: for the local user
+    (single-user mode) or for `user`. Made here, on the studio's own database."""
+    from app.core.config import Settings
+    from app.core.db import Database
+    from app.security.accounts import AccountStore
+
+    db = Database(Settings(data_dir=studio.data_dir), upgrade=False)
+    try:
+        code = AccountStore(db, secret_key="unused: codes are not signed").create_sign_in_code(user)
+    finally:
+        db.dispose()
+    return f"{studio.url}/api/auth/link?code={code}"
+
+
+def sign_in(page, studio: Studio, user: str | None = None) -> None:
+    """Sign the browser in with a fresh one-time link, as a user opens the one `dolly up`
+    printed; returns once the studio shows who is signed in."""
+    from playwright.sync_api import expect
+
+    page.goto(sign_in_link(studio, user))
+    expect(page.get_by_test_id("nav-user")).to_be_visible()
+
+
 @pytest.fixture(scope="module")
 def studio_up(tmp_path_factory) -> Iterator[Studio]:
     process, studio = start_studio(tmp_path_factory.mktemp("studio") / "data")
@@ -142,6 +171,10 @@ def page(browser, studio_up):
     page = context.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
+    sign_in(page, studio_up)
+    # Off the studio again: the test's first goto loads the page afresh, running the init
+    # scripts it adds (a goto that changes only the #fragment would keep this document).
+    page.goto("about:blank")
     yield page
     context.close()
     assert not errors, f"errors in the page: {errors}"

@@ -210,7 +210,7 @@ def test_the_3d_page_embeds_the_viewer_with_the_selected_demos(page, studio_up):
 def test_the_page_says_when_the_server_is_unreachable_and_the_take_is_kept(browser, tmp_path):
     from playwright.sync_api import expect
 
-    from tests.e2e.conftest import PATIENCE_MS, VIRTUAL_GAMEPAD, start_studio, stop_studio
+    from tests.e2e.conftest import PATIENCE_MS, VIRTUAL_GAMEPAD, sign_in, start_studio, stop_studio
 
     process, studio = start_studio(tmp_path / "data")
     context = browser.new_context(viewport={"width": 1400, "height": 1000})
@@ -218,6 +218,7 @@ def test_the_page_says_when_the_server_is_unreachable_and_the_take_is_kept(brows
     context.add_init_script(VIRTUAL_GAMEPAD)
     page = context.new_page()
     try:
+        sign_in(page, studio)
         open_capture(page, studio)
         page.get_by_test_id("record-button").click()
         page.evaluate("window.__pad.set([0, -1, 0, 0], true)")

@@ -12,13 +12,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from fastapi.testclient import TestClient
 
 from app.api.main import create_app
 from app.core.config import Settings
 from app.datasets import DatasetCreate
 from app.filters import DemoFilter
 from app.seeding import seed_demos
+from tests.loopback import LoopbackClient
 from tests.test_cli import DOLLY
 
 TINY = {
@@ -106,8 +106,8 @@ def library_copy(library: DemoLibrary) -> tuple[Path, dict[str, int]]:
 
 
 @pytest.fixture
-def api(library: DemoLibrary) -> Iterator[TestClient]:
-    with TestClient(create_app(library.settings)) as client:
+def api(library: DemoLibrary) -> Iterator[LoopbackClient]:
+    with LoopbackClient(create_app(library.settings)) as client:
         yield client
 
 
@@ -131,7 +131,7 @@ def start_worker(library: DemoLibrary) -> Iterator[Callable[..., subprocess.Pope
         process.wait(timeout=30)
 
 
-def wait_for_job(api: TestClient, job_id: int, done: Callable[[dict], bool], timeout_s: float = 600.0) -> dict:
+def wait_for_job(api: LoopbackClient, job_id: int, done: Callable[[dict], bool], timeout_s: float = 600.0) -> dict:
     """Poll the job until `done(job)`; the deadline only matters when the test fails (a slow,
     busy machine trains several times slower)."""
     deadline = time.monotonic() + timeout_s

@@ -54,7 +54,7 @@ def test_sigterm_puts_the_running_job_back_in_the_queue(api, library, start_work
     output = Output(worker)
     wait_for_job(api, job["id"], lambda j: j["timesteps_done"] >= CHECKPOINTED)
 
-    sigterm_and_time(worker)
+    sigterm_and_time(worker, output)
     assert worker.returncode == 0, output.text
     back = api.get(f"/api/jobs/{job['id']}").json()
     assert back["status"] == "queued" and back["worker_id"] is None, back
@@ -73,7 +73,7 @@ def test_sigterm_stops_a_worker_mid_job_while_postgresql_is_down(api, library, s
     postgres_server.stop()
     try:
         output.wait_for("database unreachable, retrying")  # the worker waits for it to come back
-        sigterm_and_time(worker)
+        sigterm_and_time(worker, output)
     finally:
         postgres_server.start()
     assert worker.returncode == 0, output.text
@@ -92,7 +92,7 @@ def test_sigterm_stops_an_idle_worker_while_postgresql_is_down(library, start_wo
     postgres_server.stop()
     try:
         output.wait_for("database unreachable, retrying")
-        sigterm_and_time(worker)
+        sigterm_and_time(worker, output)
     finally:
         postgres_server.start()
     assert worker.returncode == 0, output.text
@@ -107,7 +107,7 @@ def test_sigterm_ends_an_evaluation_after_its_episode_and_queues_it_again(api, s
     output = Output(worker)
     output.wait_for(f"job {job['id']}: eval")
 
-    sigterm_and_time(worker)
+    sigterm_and_time(worker, output)
     assert worker.returncode == 0, output.text
     back = api.get(f"/api/jobs/{job['id']}").json()
     assert back["status"] == "queued" and back["worker_id"] is None, back
@@ -137,7 +137,7 @@ def test_a_worker_blocked_on_a_locked_sqlite_database_still_stops_in_time(api, l
         while not _main_thread_sleeps_in_c(worker.pid):
             assert worker.poll() is None and time.monotonic() < deadline, output.text
             time.sleep(0.05)
-        sigterm_and_time(worker)
+        sigterm_and_time(worker, output)
     finally:
         lock.execute("ROLLBACK")
         lock.close()

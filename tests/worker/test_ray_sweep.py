@@ -92,7 +92,9 @@ def test_a_tiny_sweep_on_ray_gives_the_local_table_figure_and_policies(local_ray
 
 
 def test_a_failing_trial_is_reported_and_the_sweep_goes_on(local_ray, tmp_path):
-    config = replace(SWEEP, algos=("ppo",), seeds=1, demos_per_level=1, train_overrides={"ppo": {"batch_size": 0}})
+    # A batch of 1 passes the studio's ranges (a count, at least 1) but not SB3's PPO, which
+    # normalises advantages per minibatch: the trial fails on Ray, not the submission.
+    config = replace(SWEEP, algos=("ppo",), seeds=1, demos_per_level=1, train_overrides={"ppo": {"batch_size": 1}})
     report = run_paper_experiment(config, tmp_path, command="failing", ray=RaySweepConfig(address="local"))
     assert "Runs that did not finish: ppo seed 0 (failed)" in report.read_text()
     failed = report_of(tmp_path)["results"]["failed"]

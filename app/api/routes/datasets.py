@@ -9,14 +9,16 @@ from fastapi import APIRouter, Path, Query, status
 from fastapi.responses import FileResponse, Response
 
 from app.api.deps import StudioDep
+from app.api.error_responses import STORAGE_FAILED, conflict, not_found
 from app.api.stored_files import stored_file_response
 from app.datasets import DatasetChange, DatasetCreate
-from app.models import DatasetList, DatasetPublic, DatasetVersion, DatasetVersionPublic
+from app.models import MAX_ROW_ID, DatasetList, DatasetPublic, DatasetVersion, DatasetVersionPublic
 
 router = APIRouter(prefix="/datasets", tags=["datasets"])
 
-DatasetId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a dataset's id")]
-VersionId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a dataset version's id")]
+DatasetId = Annotated[int, Path(ge=1, le=MAX_ROW_ID, description="a dataset's id")]
+VersionId = Annotated[int, Path(ge=1, le=MAX_ROW_ID, description="a dataset version's id")]
+UNUSABLE_DEMOS = conflict("the selection is empty, or holds demos that are not saved or are in the trash.")
 
 
 class ExportFormat(StrEnum):
@@ -28,7 +30,13 @@ def _version_public(version: DatasetVersion) -> DatasetVersionPublic:
     return DatasetVersionPublic.model_validate(version, from_attributes=True)
 
 
-@router.post("", response_model=DatasetPublic, status_code=status.HTTP_201_CREATED)
+@router.post(
+    "",
+    response_model=DatasetPublic,
+    status_code=status.HTTP_201_CREATED,
+    responses=not_found("a demo id names no demo.")
+    | conflict("a dataset of that name exists, or the selection is empty or holds demos not saved or trashed."),
+)
 def create_dataset(studio: StudioDep, request: DatasetCreate) -> DatasetPublic:
     """A new dataset from demo ids or a filter; answers its `id` and first `version_id`."""
     dataset, _ = studio.datasets.create(request)
@@ -40,7 +48,7 @@ def create_dataset(studio: StudioDep, request: DatasetCreate) -> DatasetPublic:
 def list_datasets(
     studio: StudioDep,
     limit: Annotated[int, Query(ge=1, le=500)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_ROW_ID)] = 0,
 ) -> DatasetList:
     items, total = studio.datasets.page(limit, offset)
     return DatasetList(items=items, total=total)
@@ -51,7 +59,7 @@ def get_dataset(studio: StudioDep, dataset_id: DatasetId) -> DatasetPublic:
     return studio.datasets.public(dataset_id)
 
 
-@router.patch("/{dataset_id}", response_model=DatasetPublic)
+@router.patch("/{dataset_id}", response_model=DatasetPublic, responses=UNUSABLE_DEMOS)
 def change_dataset(studio: StudioDep, dataset_id: DatasetId, request: DatasetChange) -> DatasetPublic:
     """Every change makes a new immutable version; older versions stay as they were."""
     studio.datasets.change(dataset_id, request)
@@ -68,7 +76,11 @@ def get_version(studio: StudioDep, dataset_id: DatasetId, version_id: VersionId)
     return _version_public(studio.datasets.version(version_id, dataset_id))
 
 
-@router.get("/{dataset_id}/versions/{version_id}/export", response_class=FileResponse)
+@router.get(
+    "/{dataset_id}/versions/{version_id}/export",
+    response_class=FileResponse,
+    responses=STORAGE_FAILED | conflict("a demo of the version no longer matches its content hash."),
+)
 def export_version(
     studio: StudioDep,
     dataset_id: DatasetId,

@@ -5,20 +5,32 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, File, HTTPException, Path, Query, Request, UploadFile, status
+from fastapi import APIRouter, File, HTTPException, Path, Query, UploadFile, status
 from fastapi.responses import FileResponse, Response
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, StringConstraints
 
-from app.api.deps import StudioDep
+from app.api.deps import AdminOnly, StudioDep
+from app.api.error_responses import STORAGE_FAILED, conflict, not_found
 from app.api.stored_files import stored_file_response
 from app.filters import SORT_FIELDS, DemoFilter
 from app.library import public
-from app.models import BulkExcludeRequest, BulkResult, BulkTagRequest, DemoList, DemoPublic, DemoUpdate
+from app.models import (
+    MAX_ROW_ID,
+    TAG_MAX_LENGTH,
+    TAGS_PER_DEMO_MAX,
+    BulkExcludeRequest,
+    BulkResult,
+    BulkTagRequest,
+    DemoList,
+    DemoPublic,
+    DemoUpdate,
+)
 from app.storage import StorageKeyError
 
 router = APIRouter(prefix="/demos", tags=["demos"])
 
-DemoId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a demo's id")]
+DemoId = Annotated[int, Path(ge=1, le=MAX_ROW_ID, description="a demo's id")]
+ImportTag = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=TAG_MAX_LENGTH)]
 MAX_SERIES_POINTS = 500
 """Summary series are subsampled to at most this many points: enough for a plot."""
 
@@ -32,7 +44,7 @@ class DemoQuery(DemoFilter):
         description="a field, '-' first for descending",
     )
     limit: int = Field(default=50, ge=1, le=500)
-    offset: int = Field(default=0, ge=0)
+    offset: int = Field(default=0, ge=0, le=MAX_ROW_ID)
 
 
 class DemoSeries(BaseModel):
@@ -60,20 +72,7 @@ class ImportResult(BaseModel):
     created: list[int]
 
 
-class ErrorDetail(BaseModel):
-    detail: str
-    """What went wrong, for the user: here the key, the place and the reason."""
-
-
-STORAGE_FAILED: dict[int | str, dict[str, Any]] = {
-    status.HTTP_507_INSUFFICIENT_STORAGE: {
-        "model": ErrorDetail,
-        "description": "Insufficient Storage: the studio could not write to its storage (a full disk, a data "
-        "folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the "
-        "reason. A save or import that fails so leaves no row and no file.",
-    }
-}
-"""The answer of the routes that write demo files (app.api.main maps `StorageError` to it)."""
+SOME_MISSING = not_found("one of the ids names no demo (nothing changed).")
 
 
 @router.get("", response_model=DemoList)
@@ -84,13 +83,17 @@ def list_demos(studio: StudioDep, query: Annotated[DemoQuery, Query()]) -> DemoL
     return DemoList(items=[public(d) for d in demos], total=total)
 
 
-@router.post("/bulk/tags", response_model=BulkResult)
+@router.post(
+    "/bulk/tags",
+    response_model=BulkResult,
+    responses=SOME_MISSING | conflict(f"a demo would end with more than {TAGS_PER_DEMO_MAX} tags (nothing changed)."),
+)
 def bulk_tag(studio: StudioDep, request: BulkTagRequest) -> BulkResult:
     """Add and remove tags on many demos at once (all ids must exist, or nothing changes)."""
     return BulkResult(updated=studio.library.bulk_tag(request.ids, request.add, request.remove))
 
 
-@router.post("/bulk/exclude", response_model=BulkResult)
+@router.post("/bulk/exclude", response_model=BulkResult, responses=SOME_MISSING)
 def bulk_exclude(studio: StudioDep, request: BulkExcludeRequest) -> BulkResult:
     return BulkResult(updated=studio.library.bulk_exclude(request.ids, request.excluded))
 
@@ -98,30 +101,26 @@ def bulk_exclude(studio: StudioDep, request: BulkExcludeRequest) -> BulkResult:
 @router.post("/import", response_model=ImportResult, status_code=status.HTTP_201_CREATED, responses=STORAGE_FAILED)
 async def import_demos(
     studio: StudioDep,
-    request: Request,
     file: Annotated[UploadFile, File(description="a zip of an imitation-format dataset")],
     task: Annotated[str | None, Query(pattern="^(base|full)$")] = None,
-    operator: Annotated[str, Query(max_length=64)] = "",
-    tag: Annotated[list[str] | None, Query()] = None,
+    operator: Annotated[str, Query(max_length=TAG_MAX_LENGTH)] = "",
+    tag: Annotated[list[ImportTag] | None, Query(max_length=TAGS_PER_DEMO_MAX - 1)] = None,
 ) -> ImportResult:
     """Import an imitation dataset; it is validated whole before anything is written, and an
-    import that fails part way (507 when the storage cannot be written) leaves nothing."""
+    import that fails part way (507 when the storage cannot be written) leaves nothing.
+    Each demo is tagged `imported` and `tag` (at most 49 more).
+
+    The body is refused (413) as soon as it passes the upload limit (`app.api.validation`);
+    the zip is read from its spooled file, never copied whole into memory."""
     from starlette.concurrency import run_in_threadpool
 
     from app.imports import UploadError
 
-    limit = studio.settings.max_upload_bytes
-    declared = request.headers.get("content-length")
-    if declared is not None and declared.isdigit() and int(declared) > limit + 1024 * 1024:
+    if file.size is not None and file.size > studio.settings.max_upload_bytes:
         raise HTTPException(status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB")
-    content = bytearray()
-    while chunk := await file.read(1024 * 1024):
-        content += chunk
-        if len(content) > limit:
-            raise HTTPException(status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB")
     try:
         task_name, created = await run_in_threadpool(
-            studio.library.import_upload, bytes(content), task, operator, tag or []
+            studio.library.import_upload, file.file, task, operator, list(dict.fromkeys(tag or []))
         )
     except UploadError as error:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(error)) from error
@@ -154,36 +153,53 @@ def get_trajectory(studio: StudioDep, demo_id: DemoId) -> Response:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"demo {demo_id} has no file yet") from error
 
 
-@router.patch("/{demo_id}", response_model=DemoPublic)
+@router.patch(
+    "/{demo_id}",
+    response_model=DemoPublic,
+    responses=conflict("the demo is in the trash (restore it first)."),
+)
 def update_demo(studio: StudioDep, demo_id: DemoId, changes: DemoUpdate) -> DemoPublic:
     """Change tags (the whole list), rating, notes, excluded or operator."""
     return public(studio.library.update(demo_id, changes))
 
 
-@router.delete("/{demo_id}", response_model=DemoPublic)
+@router.delete("/{demo_id}", response_model=DemoPublic, responses=conflict("the demo is being recorded."))
 def trash_demo(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
     """Move a demo to the trash (restore brings it back; purge deletes it for good)."""
     return public(studio.library.trash(demo_id))
 
 
-@router.post("/{demo_id}/restore", response_model=DemoPublic)
+@router.post("/{demo_id}/restore", response_model=DemoPublic, responses=conflict("the demo is being recorded."))
 def restore_demo(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
     return public(studio.library.restore(demo_id))
 
 
-@router.post("/{demo_id}/purge", status_code=status.HTTP_204_NO_CONTENT, responses=STORAGE_FAILED)
+@router.post(
+    "/{demo_id}/purge",
+    status_code=status.HTTP_204_NO_CONTENT,
+    dependencies=[AdminOnly],
+    responses=STORAGE_FAILED | conflict("the demo is not in the trash, or a dataset version holds it."),
+)
 def purge_demo(studio: StudioDep, demo_id: DemoId) -> None:
-    """Delete a trashed demo and its file for good (refused while a dataset holds it)."""
+    """Delete a trashed demo and its file for good (refused while a dataset holds it). Admins only."""
     studio.library.purge(demo_id)
 
 
-@router.post("/{demo_id}/keep", response_model=DemoPublic, responses=STORAGE_FAILED)
+@router.post(
+    "/{demo_id}/keep",
+    response_model=DemoPublic,
+    responses=STORAGE_FAILED | conflict("the demo is not incomplete, or nothing of it was flushed."),
+)
 def keep_incomplete(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
     """Save what an interrupted recording flushed before its process died."""
     return public(studio.library.keep_incomplete(demo_id))
 
 
-@router.post("/{demo_id}/discard", status_code=status.HTTP_204_NO_CONTENT, responses=STORAGE_FAILED)
+@router.post(
+    "/{demo_id}/discard",
+    status_code=status.HTTP_204_NO_CONTENT,
+    responses=STORAGE_FAILED | conflict("the demo is saved (delete it to move it to the trash)."),
+)
 def discard_incomplete(studio: StudioDep, demo_id: DemoId) -> None:
     """Throw away an incomplete recording."""
     studio.library.discard_recording(demo_id)

@@ -12,13 +12,15 @@ from fastapi import APIRouter, HTTPException, Path, Query, status
 from pydantic import BaseModel
 
 from app.api.deps import StudioDep
+from app.api.error_responses import conflict, not_found
 from app.job_queue import JobConflictError, JobNotFoundError, JobQueue
 from app.jobs import JobRequest, submit_job
-from app.models import Job
+from app.models import MAX_ROW_ID, Job
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
-JobId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a job's id")]
+JobId = Annotated[int, Path(ge=1, le=MAX_ROW_ID, description="a job's id")]
+Offset = Annotated[int, Query(ge=0, le=MAX_ROW_ID)]
 
 
 class JobPublic(BaseModel):
@@ -71,10 +73,17 @@ def _queue(studio: Any) -> JobQueue:
     return JobQueue(studio.db)
 
 
-@router.post("", response_model=JobPublic, status_code=status.HTTP_201_CREATED)
+@router.post(
+    "",
+    response_model=JobPublic,
+    status_code=status.HTTP_201_CREATED,
+    responses=not_found("the dataset version or the policy does not exist.")
+    | conflict("the dataset version holds demos of another task, or its demos changed since it was made."),
+)
 def create_job(studio: StudioDep, request: JobRequest) -> JobPublic:
-    """Queue a job. A bad config, an unknown dataset version or a task the dataset's demos
-    do not match answers 4xx, and nothing is queued."""
+    """Queue a job. A bad config (422, naming each bad field of `config` by its path), an
+    unknown dataset version or policy (404) or a task the dataset's demos do not match
+    (409) answers 4xx, and nothing is queued."""
     try:
         job = submit_job(studio, request)
     except ValueError as error:
@@ -89,7 +98,7 @@ def list_jobs(
         str | None, Query(alias="status", pattern="^(queued|running|succeeded|failed|cancelled)$")
     ] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Offset = 0,
 ) -> JobList:
     jobs, total = _queue(studio).page(status_filter, limit, offset)
     return JobList(items=[_public(j) for j in jobs], total=total)
@@ -114,7 +123,7 @@ def get_metrics(studio: StudioDep, job_id: JobId) -> JobMetrics:
 
 
 @router.get("/{job_id}/logs", response_model=list[LogLine])
-def get_logs(studio: StudioDep, job_id: JobId, after: Annotated[int, Query(ge=0)] = 0) -> list[LogLine]:
+def get_logs(studio: StudioDep, job_id: JobId, after: Offset = 0) -> list[LogLine]:
     """The job's log, oldest first; `after` returns only lines after that id (for following it)."""
     try:
         return [LogLine.model_validate(line, from_attributes=True) for line in _queue(studio).logs(job_id, after)]
@@ -122,7 +131,7 @@ def get_logs(studio: StudioDep, job_id: JobId, after: Annotated[int, Query(ge=0)
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
 
 
-@router.post("/{job_id}/cancel", response_model=JobPublic)
+@router.post("/{job_id}/cancel", response_model=JobPublic, responses=conflict("the job has finished already."))
 def cancel_job(studio: StudioDep, job_id: JobId) -> JobPublic:
     """A queued job is cancelled at once; a running one stops at its worker's next check."""
     try:

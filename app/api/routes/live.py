@@ -40,6 +40,8 @@ from fastapi import APIRouter, WebSocket
 from app.robots.hub import RobotHub
 from app.robots.live import LiveSubscriber
 from app.robots.registry import RobotNotFoundError
+from app.security.live_credentials import close_when_credentials_end
+from app.security.principal import Role
 
 router = APIRouter(tags=["robots"])
 
@@ -58,6 +60,7 @@ async def live_feed(websocket: WebSocket, robot_id: int) -> None:
     subscriber = hub.live.subscribe(robot_id)
     subscriber.offer(status.model_dump_json())
     sender = asyncio.create_task(_send_forever(websocket, subscriber))
+    credentials = asyncio.create_task(close_when_credentials_end(websocket, Role.viewer))
     try:
         while not sender.done():
             event = await websocket.receive()
@@ -66,7 +69,8 @@ async def live_feed(websocket: WebSocket, robot_id: int) -> None:
     finally:
         hub.live.unsubscribe(robot_id, subscriber)
         sender.cancel()
-        await asyncio.gather(sender, return_exceptions=True)
+        credentials.cancel()
+        await asyncio.gather(sender, credentials, return_exceptions=True)
 
 
 async def _send_forever(websocket: WebSocket, subscriber: LiveSubscriber) -> None:

@@ -9,7 +9,7 @@ from fastapi import APIRouter, HTTPException, Path, Query, status
 from fastapi.responses import FileResponse, PlainTextResponse, Response
 from pydantic import BaseModel
 
-from app.api.deps import StudioDep
+from app.api.deps import AdminOnly, StudioDep
 from app.api.stored_files import stored_file_response
 from app.models import Policy
 from app.policies import PolicyNotFoundError
@@ -95,9 +95,11 @@ def get_contract(studio: StudioDep, policy_id: PolicyId) -> Response:
     return _artifact(studio, policy_id, "contract", "application/json")
 
 
-@router.get("/{policy_id}/model", response_class=FileResponse)
+@router.get("/{policy_id}/model", response_class=FileResponse, dependencies=[AdminOnly])
 def get_model(studio: StudioDep, policy_id: PolicyId) -> Response:
-    """The SB3 zip (for further training or analysis; robots run the ONNX file)."""
+    """The SB3 zip, for further training or analysis; admins only. **Loading it runs code**:
+    SB3's zip holds pickles, so load only files of a studio you trust. Robots never get it:
+    they run the ONNX file."""
     return _artifact(studio, policy_id, "model", "application/zip")
 
 

@@ -4,6 +4,10 @@ A robot's token is answered once, when the robot is made or its token rotated; t
 agent presents it on `/ws/agent` and to download the deployed policy's files here
 (`Authorization: Bearer <token>`). Commands to a robot (deploy, run, estop, campaigns)
 go through its agent connection (`app.robots.hub`), so the robot must be online.
+
+Roles: anyone signed in sees the robots; an operator can e-stop one (stopping a robot is
+never gated higher than needed); registering, tokens, deploying, runs and campaigns are
+for admins.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from fastapi import APIRouter, Header, HTTPException, Path, Response, status
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
-from app.api.deps import HubDep, bearer_token
+from app.api.deps import AdminOnly, HubDep, bearer_token
 from app.api.routes.runs import RunPublic, public_run
 from app.api.stored_files import stored_file_response
 from app.models import Robot, RobotBackend
@@ -171,7 +175,7 @@ def _campaign(campaign: Campaign) -> CampaignPublic:
 # -- robots ------------------------------------------------------------------------------
 
 
-@router.post("", response_model=RobotCreated, status_code=status.HTTP_201_CREATED)
+@router.post("", response_model=RobotCreated, status_code=status.HTTP_201_CREATED, dependencies=[AdminOnly])
 async def create_robot(hub: HubDep, request: RobotCreate) -> RobotCreated:
     """Register a robot; the answer holds its token, shown this once. 409 on a taken name."""
     robot, token = await asyncio.to_thread(hub.registry.create, request.name, request.backend)
@@ -190,7 +194,7 @@ async def get_robot(hub: HubDep, robot_id: RobotId) -> RobotPublic:
     return _public(hub, await asyncio.to_thread(hub.registry.get, robot_id))
 
 
-@router.delete("/{robot_id}", status_code=status.HTTP_204_NO_CONTENT)
+@router.delete("/{robot_id}", status_code=status.HTTP_204_NO_CONTENT, dependencies=[AdminOnly])
 async def delete_robot(hub: HubDep, robot_id: RobotId) -> Response:
     """Delete the robot with its runs and their series; its agent is stopped and disconnected."""
     await asyncio.to_thread(hub.registry.revoke, robot_id)  # first: no reconnecting while it goes
@@ -203,7 +207,7 @@ async def delete_robot(hub: HubDep, robot_id: RobotId) -> Response:
 # -- tokens ------------------------------------------------------------------------------
 
 
-@router.post("/{robot_id}/token", response_model=RobotCreated)
+@router.post("/{robot_id}/token", response_model=RobotCreated, dependencies=[AdminOnly])
 async def rotate_token(hub: HubDep, robot_id: RobotId) -> RobotCreated:
     """A new token, shown this once; the old one stops working now and its connection closes."""
     robot, token = await asyncio.to_thread(hub.registry.rotate, robot_id)
@@ -211,7 +215,7 @@ async def rotate_token(hub: HubDep, robot_id: RobotId) -> RobotCreated:
     return RobotCreated(id=robot_id, name=robot.name, backend=robot.backend, token=token)
 
 
-@router.delete("/{robot_id}/token", response_model=RobotPublic)
+@router.delete("/{robot_id}/token", response_model=RobotPublic, dependencies=[AdminOnly])
 async def revoke_token(hub: HubDep, robot_id: RobotId) -> RobotPublic:
     """Refuse the robot's token from now on (rotate to let it back); its connection closes."""
     robot = await asyncio.to_thread(hub.registry.revoke, robot_id)
@@ -263,7 +267,9 @@ async def get_deployed_contract(hub: HubDep, robot_id: RobotId, authorization: A
 # -- commands ----------------------------------------------------------------------------
 
 
-@router.post("/{robot_id}/deploy", response_model=RobotPublic, status_code=status.HTTP_202_ACCEPTED)
+@router.post(
+    "/{robot_id}/deploy", response_model=RobotPublic, status_code=status.HTTP_202_ACCEPTED, dependencies=[AdminOnly]
+)
 async def deploy(hub: HubDep, robot_id: RobotId, request: DeployRequest) -> RobotPublic:
     """Push a policy to the robot: its deploy status is pending until the agent answers
     ready, refused or error. 404 for an unknown policy; 409 when the robot is offline,
@@ -275,7 +281,7 @@ async def deploy(hub: HubDep, robot_id: RobotId, request: DeployRequest) -> Robo
     return _public(hub, robot)
 
 
-@router.post("/{robot_id}/run", response_model=RunPublic, status_code=status.HTTP_201_CREATED)
+@router.post("/{robot_id}/run", response_model=RunPublic, status_code=status.HTTP_201_CREATED, dependencies=[AdminOnly])
 async def start_run(hub: HubDep, robot_id: RobotId, request: RunCreate) -> RunPublic:
     """Run the deployed policy once. 409 when the robot is offline, has no policy ready,
     or a run (or a campaign) is in progress."""
@@ -306,7 +312,12 @@ async def estop(hub: HubDep, robot_id: RobotId, request: EStopRequest | None = N
 # -- sim-to-real campaigns ---------------------------------------------------------------
 
 
-@router.post("/{robot_id}/sim2real", response_model=CampaignPublic, status_code=status.HTTP_202_ACCEPTED)
+@router.post(
+    "/{robot_id}/sim2real",
+    response_model=CampaignPublic,
+    status_code=status.HTTP_202_ACCEPTED,
+    dependencies=[AdminOnly],
+)
 async def start_campaign(hub: HubDep, robot_id: RobotId, request: CampaignCreate | None = None) -> CampaignPublic:
     """Run the paper's sim-to-real evaluation on the robot: `runs_per_start` runs from
     each of P1, P3 and P5, then `random_runs` from random starts. 409 when the robot is
@@ -338,7 +349,7 @@ async def get_campaign(hub: HubDep, robot_id: RobotId) -> CampaignPublic:
     return _campaign(_campaign_of(hub, robot_id))
 
 
-@router.delete("/{robot_id}/sim2real", response_model=CampaignPublic)
+@router.delete("/{robot_id}/sim2real", response_model=CampaignPublic, dependencies=[AdminOnly])
 async def cancel_campaign(hub: HubDep, robot_id: RobotId) -> CampaignPublic:
     """Cancel the running campaign: its run in progress is stopped (estop), no other starts."""
     await asyncio.to_thread(hub.registry.get, robot_id)

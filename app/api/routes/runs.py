@@ -92,7 +92,7 @@ async def list_runs(
     ] = None,
     include_series: bool = True,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> RunList:
     """Runs matching every filter given, the newest last."""
     runs, total = await asyncio.to_thread(hub.runs.page, robot_id, policy_id, campaign_id, status_filter, limit, offset)

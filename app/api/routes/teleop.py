@@ -22,6 +22,8 @@ import anyio
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
+from app.security.live_credentials import close_when_credentials_end
+from app.security.principal import Role
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping
 
@@ -77,6 +79,7 @@ async def teleop(websocket: WebSocket) -> None:
     worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="teleop")
     session: TeleopSession | None = None
     ticker: asyncio.Task[None] | None = None
+    credentials = asyncio.create_task(close_when_credentials_end(websocket, Role.operator))
     try:
         session = await loop.run_in_executor(worker, lambda: TeleopSession(studio.library, hub.mapping))
         await _send(websocket, session.hello())
@@ -89,9 +92,10 @@ async def teleop(websocket: WebSocket) -> None:
         # every unshielded await would be cancelled again): shield the whole clean-up, the
         # ticker's end included, so that a take in progress is kept and the robot is freed.
         with anyio.CancelScope(shield=True):
+            credentials.cancel()
             if ticker is not None:
                 ticker.cancel()
-                await asyncio.gather(ticker, return_exceptions=True)
+            await asyncio.gather(credentials, *([ticker] if ticker is not None else []), return_exceptions=True)
             if session is not None:
                 try:
                     await loop.run_in_executor(worker, session.close)

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from fastapi import APIRouter, HTTPException, status
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.api.deps import StudioDep
+from app.api.error_responses import conflict, not_found
+from app.models import MAX_ROW_ID, RowId
 
 router = APIRouter(prefix="/viewer", tags=["viewer"])
 
@@ -22,8 +26,10 @@ class ViewerInfo(BaseModel):
 class RolloutRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    policy_id: int = Field(ge=1)
-    starts: list[str] = Field(default_factory=lambda: ["left", "centre", "right"], min_length=1, max_length=10)
+    policy_id: int = Field(ge=1, le=MAX_ROW_ID)
+    starts: list[Annotated[str, Field(max_length=16)]] = Field(
+        default_factory=lambda: ["left", "centre", "right"], min_length=1, max_length=10
+    )
     """One episode from each (left, centre, right, P1..P5, random)."""
 
 
@@ -41,7 +47,7 @@ class ViewerRollouts(ViewerInfo):
 class ViewerSelection(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    demo_ids: list[int] = Field(max_length=50)
+    demo_ids: list[RowId] = Field(max_length=50)
     """The demos whose paths the 3D view draws (at most 50)."""
 
 
@@ -53,7 +59,12 @@ def viewer_info(studio: StudioDep) -> ViewerInfo:
     return ViewerInfo(available=True, url=viewer.url, port=viewer.port, demo_ids=viewer.demo_ids)
 
 
-@router.put("/selection", response_model=ViewerInfo)
+VIEWER_NOT_RUNNING = conflict("the 3D viewer is not running (the studio was started without it).")
+
+
+@router.put(
+    "/selection", response_model=ViewerInfo, responses=VIEWER_NOT_RUNNING | not_found("a demo id names no demo.")
+)
 def select_demos(studio: StudioDep, selection: ViewerSelection) -> ViewerInfo:
     """Draw these demos' paths (with heading arrows) in the 3D view, replacing the last ones."""
     viewer = studio.viewer
@@ -64,7 +75,11 @@ def select_demos(studio: StudioDep, selection: ViewerSelection) -> ViewerInfo:
     return ViewerInfo(available=True, url=viewer.url, port=viewer.port, demo_ids=viewer.demo_ids)
 
 
-@router.put("/rollouts", response_model=ViewerRollouts)
+@router.put(
+    "/rollouts",
+    response_model=ViewerRollouts,
+    responses=VIEWER_NOT_RUNNING | not_found("the policy does not exist or has no ONNX file."),
+)
 def show_rollouts(studio: StudioDep, request: RolloutRequest) -> ViewerRollouts:
     """Run a policy (its ONNX file) from each start in the simulator and draw the paths."""
     from app.policies import PolicyNotFoundError

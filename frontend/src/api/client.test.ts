@@ -46,6 +46,36 @@ describe("listDemos", () => {
   });
 });
 
+describe("401 answers", () => {
+  it("tell every onUnauthorized listener, unless the call owns its 401", async () => {
+    const client = await clientWith(
+      async () => new Response(JSON.stringify({ detail: "sign in" }), { status: 401, headers: { "content-type": "application/json" } }),
+    );
+    const heard: string[] = [];
+    const stop = client.onUnauthorized((detail) => heard.push(detail));
+    await expect(client.listDemos({})).rejects.toMatchObject({ status: 401 });
+    await expect(client.call(client.api.GET("/api/demos"), { ownUnauthorized: true })).rejects.toMatchObject({ status: 401 });
+    expect(heard).toEqual(["sign in"]);
+    stop();
+    await expect(client.listDemos({})).rejects.toMatchObject({ status: 401 });
+    expect(heard).toHaveLength(1);
+  });
+
+  it("a 403 is no sign-in problem: nobody is told", async () => {
+    const client = await clientWith(
+      async () =>
+        new Response(JSON.stringify({ detail: "this needs the operator role; bob is viewer" }), {
+          status: 403,
+          headers: { "content-type": "application/json" },
+        }),
+    );
+    const heard: string[] = [];
+    client.onUnauthorized((detail) => heard.push(detail));
+    await expect(client.listDemos({})).rejects.toMatchObject({ status: 403, message: "this needs the operator role; bob is viewer" });
+    expect(heard).toEqual([]);
+  });
+});
+
 describe("describeError", () => {
   it("reads string and list details", async () => {
     const { describeError } = await import("./client");

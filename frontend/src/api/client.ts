@@ -59,8 +59,25 @@ interface FetchResult<T> {
   response: Response;
 }
 
+type UnauthorizedListener = (detail: string) => void;
+const unauthorizedListeners = new Set<UnauthorizedListener>();
+
+/**
+ * Be told whenever an API call answers 401 (not signed in, or the session ended): the
+ * one place the app learns that it must show the sign-in page (src/auth/session.ts).
+ */
+export function onUnauthorized(listener: UnauthorizedListener): () => void {
+  unauthorizedListeners.add(listener);
+  return () => unauthorizedListeners.delete(listener);
+}
+
+export interface CallOptions {
+  /** A 401 is this call's own answer (a wrong password), not a sign that the session ended. */
+  ownUnauthorized?: boolean;
+}
+
 /** Await an openapi-fetch call and give its data, or throw an ApiError saying why. */
-export async function call<T>(request: Promise<FetchResult<T>>): Promise<T> {
+export async function call<T>(request: Promise<FetchResult<T>>, options: CallOptions = {}): Promise<T> {
   let result: FetchResult<T>;
   try {
     result = await request;
@@ -69,7 +86,11 @@ export async function call<T>(request: Promise<FetchResult<T>>): Promise<T> {
     throw new ApiError(`server unreachable (${error instanceof Error ? error.message : String(error)})`, 0);
   }
   const { response } = result;
-  if (!response.ok) throw new ApiError(describeError(result.error, response.status), response.status);
+  if (!response.ok) {
+    const error = new ApiError(describeError(result.error, response.status), response.status);
+    if (response.status === 401 && !options.ownUnauthorized) unauthorizedListeners.forEach((listener) => listener(error.message));
+    throw error;
+  }
   return result.data as T;
 }
 

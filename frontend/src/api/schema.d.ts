@@ -21,6 +21,191 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/auth/me": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Me
+         * @description Who this request acts as (`signed_in` false when nobody), and the studio's mode.
+         */
+        get: operations["me_api_auth_me_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/auth/login": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Login
+         * @description Sign in with a name and password: sets the session cookie.
+         */
+        post: operations["login_api_auth_login_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/auth/logout": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Logout
+         * @description Sign this browser out: its session ends (on the server too) and the cookie goes.
+         */
+        post: operations["logout_api_auth_logout_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/auth/link": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Sign In With Link
+         * @description A one-time sign-in link (`dolly up` prints one; `dolly login-link` makes one): signs
+         *     the browser in and goes to the studio. A used, expired or wrong code goes to the
+         *     sign-in page, which says so.
+         */
+        get: operations["sign_in_with_link_api_auth_link_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/auth/password": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Change Password
+         * @description Change the signed-in user's own password: their other sessions end, this one goes on.
+         */
+        post: operations["change_password_api_auth_password_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/tokens": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** List Tokens */
+        get: operations["list_tokens_api_tokens_get"];
+        put?: never;
+        /**
+         * Create Token
+         * @description A new API token, shown this once.
+         */
+        post: operations["create_token_api_tokens_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/tokens/{token_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /**
+         * Revoke Token
+         * @description Revoke a token: refused from the next request on.
+         */
+        delete: operations["revoke_token_api_tokens__token_id__delete"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/users": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** List Users */
+        get: operations["list_users_api_users_get"];
+        put?: never;
+        /** Create User */
+        post: operations["create_user_api_users_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/users/{user_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /**
+         * Delete User
+         * @description Delete a user and their sessions (409 for the last admin).
+         */
+        delete: operations["delete_user_api_users__user_id__delete"];
+        options?: never;
+        head?: never;
+        /**
+         * Update User
+         * @description Change a user's role, password or disabled state (409 for the last admin's role).
+         */
+        patch: operations["update_user_api_users__user_id__patch"];
+        trace?: never;
+    };
     "/api/demos": {
         parameters: {
             query?: never;
@@ -91,6 +276,10 @@ export interface paths {
          * Import Demos
          * @description Import an imitation dataset; it is validated whole before anything is written, and an
          *     import that fails part way (507 when the storage cannot be written) leaves nothing.
+         *     Each demo is tagged `imported` and `tag` (at most 49 more).
+         *
+         *     The body is refused (413) as soon as it passes the upload limit (`app.api.validation`);
+         *     the zip is read from its spooled file, never copied whole into memory.
          */
         post: operations["import_demos_api_demos_import_post"];
         delete?: never;
@@ -175,7 +364,7 @@ export interface paths {
         put?: never;
         /**
          * Purge Demo
-         * @description Delete a trashed demo and its file for good (refused while a dataset holds it).
+         * @description Delete a trashed demo and its file for good (refused while a dataset holds it). Admins only.
          */
         post: operations["purge_demo_api_demos__demo_id__purge_post"];
         delete?: never;
@@ -333,8 +522,9 @@ export interface paths {
         put?: never;
         /**
          * Create Job
-         * @description Queue a job. A bad config, an unknown dataset version or a task the dataset's demos
-         *     do not match answers 4xx, and nothing is queued.
+         * @description Queue a job. A bad config (422, naming each bad field of `config` by its path), an
+         *     unknown dataset version or policy (404) or a task the dataset's demos do not match
+         *     (409) answers 4xx, and nothing is queued.
          */
         post: operations["create_job_api_jobs_post"];
         delete?: never;
@@ -503,7 +693,9 @@ export interface paths {
         };
         /**
          * Get Model
-         * @description The SB3 zip (for further training or analysis; robots run the ONNX file).
+         * @description The SB3 zip, for further training or analysis; admins only. **Loading it runs code**:
+         *     SB3's zip holds pickles, so load only files of a studio you trust. Robots never get it:
+         *     they run the ONNX file.
          */
         get: operations["get_model_api_policies__policy_id__model_get"];
         put?: never;
@@ -859,7 +1051,10 @@ export interface components {
             /** Updated */
             updated: number;
         };
-        /** BulkTagRequest */
+        /**
+         * BulkTagRequest
+         * @description Remove `remove`, then add `add`; a demo may end with at most 50 tags (409 otherwise).
+         */
         BulkTagRequest: {
             /** Ids */
             ids: number[];
@@ -1287,19 +1482,19 @@ export interface components {
         };
         /**
          * DemoUpdate
-         * @description PATCH /api/demos/{id}: only the fields given change.
+         * @description PATCH /api/demos/{id}: only the fields given change. Only `rating` may be null (no rating).
          */
         DemoUpdate: {
             /** Tags */
-            tags?: string[] | null;
+            tags?: string[];
             /** Rating */
             rating?: number | null;
             /** Notes */
-            notes?: string | null;
+            notes?: string;
             /** Excluded */
-            excluded?: boolean | null;
+            excluded?: boolean;
             /** Operator */
-            operator?: string | null;
+            operator?: string;
         };
         /** DeployRequest */
         DeployRequest: {
@@ -1330,7 +1525,10 @@ export interface components {
             /** Relative Pct */
             relative_pct: number | null;
         };
-        /** ErrorDetail */
+        /**
+         * ErrorDetail
+         * @description The body of every error answer but a validation error's.
+         */
         ErrorDetail: {
             /** Detail */
             detail: string;
@@ -1363,11 +1561,6 @@ export interface components {
          * @enum {string}
          */
         ExportFormat: "imitation" | "lerobot";
-        /** HTTPValidationError */
-        HTTPValidationError: {
-            /** Detail */
-            detail?: components["schemas"]["ValidationError"][];
-        };
         /** Health */
         Health: {
             /** Status */
@@ -1482,6 +1675,21 @@ export interface components {
             /** Message */
             message: string;
         };
+        /** Me */
+        Me: {
+            /**
+             * Mode
+             * @enum {string}
+             */
+            mode: "local" | "accounts";
+            /** Signed In */
+            signed_in: boolean;
+            /** Name */
+            name: string | null;
+            role: components["schemas"]["Role"] | null;
+            /** Via */
+            via: ("session" | "token" | "local") | null;
+        };
         /** MetricComparison */
         MetricComparison: {
             /** Sim */
@@ -1504,6 +1712,13 @@ export interface components {
              * Format: date-time
              */
             created_at: string;
+        };
+        /** PasswordChange */
+        PasswordChange: {
+            /** Current Password */
+            current_password: string;
+            /** New Password */
+            new_password: string;
         };
         /** PolicyList */
         PolicyList: {
@@ -1613,6 +1828,12 @@ export interface components {
             /** Campaign Running */
             campaign_running: boolean;
         };
+        /**
+         * Role
+         * @description What a user or token may do; each role can do everything the one before it can.
+         * @enum {string}
+         */
+        Role: "viewer" | "operator" | "admin";
         /** RolloutRequest */
         RolloutRequest: {
             /** Policy Id */
@@ -1717,6 +1938,13 @@ export interface components {
             /** Sim Outcome */
             sim_outcome: string | null;
         };
+        /** SignIn */
+        SignIn: {
+            /** Name */
+            name: string;
+            /** Password */
+            password: string;
+        };
         /** Sim2RealReport */
         Sim2RealReport: {
             /** Policy Id */
@@ -1772,18 +2000,118 @@ export interface components {
          * @enum {string}
          */
         TagMode: "any" | "all";
-        /** ValidationError */
-        ValidationError: {
-            /** Location */
-            loc: (string | number)[];
-            /** Message */
-            msg: string;
-            /** Error Type */
-            type: string;
-            /** Input */
-            input?: unknown;
-            /** Context */
-            ctx?: Record<string, never>;
+        /** TokenCreate */
+        TokenCreate: {
+            /** Name */
+            name: string;
+            /** @default operator */
+            role?: components["schemas"]["Role"];
+            /**
+             * Expires In Days
+             * @default 90
+             */
+            expires_in_days?: number;
+        };
+        /** TokenCreated */
+        TokenCreated: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            role: components["schemas"]["Role"];
+            /** Prefix */
+            prefix: string;
+            /** Created By */
+            created_by: string;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Expires At */
+            expires_at: string | null;
+            /** Revoked At */
+            revoked_at: string | null;
+            /** Last Used At */
+            last_used_at: string | null;
+            /** Active */
+            active: boolean;
+            /** Token */
+            token: string;
+        };
+        /** TokenList */
+        TokenList: {
+            /** Items */
+            items: components["schemas"]["TokenPublic"][];
+            /** Total */
+            total: number;
+        };
+        /** TokenPublic */
+        TokenPublic: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            role: components["schemas"]["Role"];
+            /** Prefix */
+            prefix: string;
+            /** Created By */
+            created_by: string;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Expires At */
+            expires_at: string | null;
+            /** Revoked At */
+            revoked_at: string | null;
+            /** Last Used At */
+            last_used_at: string | null;
+            /** Active */
+            active: boolean;
+        };
+        /** UserCreate */
+        UserCreate: {
+            /** Name */
+            name: string;
+            /** Password */
+            password: string;
+            /** @default viewer */
+            role?: components["schemas"]["Role"];
+        };
+        /** UserList */
+        UserList: {
+            /** Items */
+            items: components["schemas"]["UserPublic"][];
+            /** Total */
+            total: number;
+        };
+        /** UserPublic */
+        UserPublic: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            role: components["schemas"]["Role"];
+            /** Disabled */
+            disabled: boolean;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+        };
+        /**
+         * UserUpdate
+         * @description Only what is given changes; a new password or disabling signs the user out everywhere.
+         */
+        UserUpdate: {
+            role?: components["schemas"]["Role"];
+            /** Password */
+            password?: string;
+            /** Disabled */
+            disabled?: boolean;
         };
         /** ViewerInfo */
         ViewerInfo: {
@@ -1814,6 +2142,38 @@ export interface components {
             /** Demo Ids */
             demo_ids: number[];
         };
+        /**
+         * InvalidField
+         * @description One input that failed validation (FastAPI's and pydantic's terms).
+         */
+        InvalidField: {
+            /** Type */
+            type: string;
+            /** Loc */
+            loc: (string | number)[];
+            /** Msg */
+            msg: string;
+            /**
+             * Input
+             * @default null
+             */
+            input?: unknown;
+            /**
+             * Ctx
+             * @default null
+             */
+            ctx?: {
+                [key: string]: unknown;
+            } | null;
+        };
+        /**
+         * InvalidInput
+         * @description The body of a 422.
+         */
+        InvalidInput: {
+            /** Detail */
+            detail: components["schemas"]["InvalidField"][] | string;
+        };
     };
     responses: never;
     parameters: never;
@@ -1839,6 +2199,590 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Health"];
+                };
+            };
+        };
+    };
+    me_api_auth_me_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Me"];
+                };
+            };
+        };
+    };
+    login_api_auth_login_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["SignIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Me"];
+                };
+            };
+            /** @description wrong name or password */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+        };
+    };
+    logout_api_auth_logout_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+        };
+    };
+    sign_in_with_link_api_auth_link_get: {
+        parameters: {
+            query: {
+                code: string;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            303: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+        };
+    };
+    change_password_api_auth_password_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["PasswordChange"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description wrong password */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+        };
+    };
+    list_tokens_api_tokens_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TokenList"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+        };
+    };
+    create_token_api_tokens_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["TokenCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TokenCreated"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+        };
+    };
+    revoke_token_api_tokens__token_id__delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                token_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TokenPublic"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+        };
+    };
+    list_users_api_users_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["UserList"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+        };
+    };
+    create_user_api_users_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["UserCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["UserPublic"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+        };
+    };
+    delete_user_api_users__user_id__delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                user_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+        };
+    };
+    update_user_api_users__user_id__patch: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                user_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["UserUpdate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["UserPublic"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -1885,13 +2829,31 @@ export interface operations {
                     "application/json": components["schemas"]["DemoList"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -1918,13 +2880,58 @@ export interface operations {
                     "application/json": components["schemas"]["BulkResult"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: one of the ids names no demo (nothing changed). */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: a demo would end with more than 50 tags (nothing changed). */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -1951,13 +2958,49 @@ export interface operations {
                     "application/json": components["schemas"]["BulkResult"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: one of the ids names no demo (nothing changed). */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -1988,13 +3031,40 @@ export interface operations {
                     "application/json": components["schemas"]["ImportResult"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
             /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
@@ -2029,13 +3099,40 @@ export interface operations {
                     "application/json": components["schemas"]["DemoDetail"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2061,13 +3158,49 @@ export interface operations {
                     "application/json": components["schemas"]["DemoPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the demo is being recorded. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2097,13 +3230,58 @@ export interface operations {
                     "application/json": components["schemas"]["DemoPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the demo is in the trash (restore it first). */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2127,13 +3305,40 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2159,13 +3364,49 @@ export interface operations {
                     "application/json": components["schemas"]["DemoPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the demo is being recorded. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2189,13 +3430,49 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the demo is not in the trash, or a dataset version holds it. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
             /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
@@ -2230,13 +3507,49 @@ export interface operations {
                     "application/json": components["schemas"]["DemoPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the demo is not incomplete, or nothing of it was flushed. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
             /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
@@ -2269,13 +3582,49 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the demo is saved (delete it to move it to the trash). */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
             /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
@@ -2310,13 +3659,31 @@ export interface operations {
                     "application/json": components["schemas"]["DatasetList"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2343,13 +3710,58 @@ export interface operations {
                     "application/json": components["schemas"]["DatasetPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: a demo id names no demo. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: a dataset of that name exists, or the selection is empty or holds demos not saved or trashed. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2375,13 +3787,40 @@ export interface operations {
                     "application/json": components["schemas"]["DatasetPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2411,13 +3850,58 @@ export interface operations {
                     "application/json": components["schemas"]["DatasetPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the selection is empty, or holds demos that are not saved or are in the trash. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2443,13 +3927,40 @@ export interface operations {
                     "application/json": components["schemas"]["DatasetVersionPublic"][];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2477,13 +3988,40 @@ export interface operations {
                     "application/json": components["schemas"]["DatasetVersionPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2511,13 +4049,58 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: a demo of the version no longer matches its content hash. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+            /** @description Insufficient Storage: the studio could not write to its storage (a full disk, a data folder that cannot be written, an S3 store that refused); `detail` names the key, the place and the reason. A save or import that fails so leaves no row and no file. */
+            507: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
         };
@@ -2544,13 +4127,31 @@ export interface operations {
                     "application/json": components["schemas"]["JobList"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2577,13 +4178,58 @@ export interface operations {
                     "application/json": components["schemas"]["JobPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the dataset version or the policy does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the dataset version holds demos of another task, or its demos changed since it was made. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2609,13 +4255,40 @@ export interface operations {
                     "application/json": components["schemas"]["JobPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2641,13 +4314,40 @@ export interface operations {
                     "application/json": components["schemas"]["JobMetrics"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2675,13 +4375,40 @@ export interface operations {
                     "application/json": components["schemas"]["LogLine"][];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2707,13 +4434,49 @@ export interface operations {
                     "application/json": components["schemas"]["JobPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the job has finished already. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2741,13 +4504,31 @@ export interface operations {
                     "application/json": components["schemas"]["PolicyList"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2773,13 +4554,40 @@ export interface operations {
                     "application/json": components["schemas"]["PolicyPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2803,13 +4611,40 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2833,13 +4668,40 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2863,13 +4725,40 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2900,13 +4789,40 @@ export interface operations {
                     "text/markdown": string;
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2927,6 +4843,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["ViewerInfo"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
         };
@@ -2953,13 +4887,58 @@ export interface operations {
                     "application/json": components["schemas"]["ViewerInfo"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: a demo id names no demo. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the 3D viewer is not running (the studio was started without it). */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -2986,13 +4965,58 @@ export interface operations {
                     "application/json": components["schemas"]["ViewerRollouts"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the policy does not exist or has no ONNX file. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the 3D viewer is not running (the studio was started without it). */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3013,6 +5037,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RobotList"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
         };
@@ -3039,13 +5081,40 @@ export interface operations {
                     "application/json": components["schemas"]["RobotCreated"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3071,13 +5140,40 @@ export interface operations {
                     "application/json": components["schemas"]["RobotPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3101,13 +5197,40 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3133,13 +5256,40 @@ export interface operations {
                     "application/json": components["schemas"]["RobotCreated"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3165,13 +5315,40 @@ export interface operations {
                     "application/json": components["schemas"]["RobotPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3198,13 +5375,40 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: a missing, wrong or revoked robot token (`Authorization: Bearer <the robot's token>`). */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3231,13 +5435,40 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: a missing, wrong or revoked robot token (`Authorization: Bearer <the robot's token>`). */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3267,13 +5498,49 @@ export interface operations {
                     "application/json": components["schemas"]["RobotPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3303,13 +5570,49 @@ export interface operations {
                     "application/json": components["schemas"]["RunPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3339,13 +5642,49 @@ export interface operations {
                     "application/json": components["schemas"]["EStopResult"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3371,13 +5710,40 @@ export interface operations {
                     "application/json": components["schemas"]["CampaignPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3407,13 +5773,49 @@ export interface operations {
                     "application/json": components["schemas"]["CampaignPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3439,13 +5841,40 @@ export interface operations {
                     "application/json": components["schemas"]["CampaignPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3476,13 +5905,31 @@ export interface operations {
                     "application/json": components["schemas"]["RunList"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };
@@ -3510,13 +5957,40 @@ export interface operations {
                     "application/json": components["schemas"]["RunPublic"];
                 };
             };
-            /** @description Validation Error */
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["InvalidInput"];
                 };
             };
         };

@@ -53,3 +53,13 @@ export type StartRow = Schemas["StartRow"];
 export type ErrorTable = Schemas["ErrorTable"];
 export type ErrorCell = Schemas["ErrorCell"];
 export type SuccessRate = Schemas["SuccessRate"];
+
+// -- access (sign-in, API tokens, users) ----------------------------------------------
+export type Me = Schemas["Me"];
+export type Role = Schemas["Role"];
+export type ApiToken = Schemas["TokenPublic"];
+export type ApiTokenCreated = Schemas["TokenCreated"];
+export type ApiTokenCreate = Schemas["TokenCreate"];
+export type User = Schemas["UserPublic"];
+export type UserCreate = Schemas["UserCreate"];
+export type UserUpdate = Schemas["UserUpdate"];

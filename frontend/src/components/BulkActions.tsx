@@ -1,5 +1,6 @@
 import { useState } from "preact/hooks";
 import { parseTagList } from "../api/listQuery";
+import { useBlocked } from "../auth/useAuth";
 
 export interface BulkHandlers {
   addTags: (tags: string[]) => void;
@@ -26,6 +27,10 @@ export function BulkActions({
   const [name, setName] = useState("");
   const tags = parseTagList(tagText);
   const none = selected === 0;
+  // Curating (tags, exclusion, datasets, the 3D view's selection) needs the operator role.
+  const blocked = useBlocked("operator");
+  const off = busy || blocked !== null;
+  const why = blocked ? `curating ${blocked}` : undefined;
   return (
     <section class="panel bulk" data-testid="bulk-actions">
       <span data-testid="selection-count">{none ? "No demos selected" : `${selected} selected`}</span>
@@ -42,22 +47,22 @@ export function BulkActions({
           aria-label="tags to add or remove"
           onInput={(e) => setTagText(e.currentTarget.value)}
         />
-        <button type="button" data-testid="bulk-add-tag" disabled={none || busy || tags.length === 0} onClick={() => handlers.addTags(tags)}>
+        <button type="button" data-testid="bulk-add-tag" disabled={none || off || tags.length === 0} title={why} onClick={() => handlers.addTags(tags)}>
           Add tag
         </button>
-        <button type="button" data-testid="bulk-remove-tag" disabled={none || busy || tags.length === 0} onClick={() => handlers.removeTags(tags)}>
+        <button type="button" data-testid="bulk-remove-tag" disabled={none || off || tags.length === 0} title={why} onClick={() => handlers.removeTags(tags)}>
           Remove tag
         </button>
       </span>
       <span class="group">
-        <button type="button" data-testid="bulk-exclude" disabled={none || busy} onClick={() => handlers.exclude(true)}>
+        <button type="button" data-testid="bulk-exclude" disabled={none || off} title={why} onClick={() => handlers.exclude(true)}>
           Exclude
         </button>
-        <button type="button" data-testid="bulk-include" disabled={none || busy} onClick={() => handlers.exclude(false)}>
+        <button type="button" data-testid="bulk-include" disabled={none || off} title={why} onClick={() => handlers.exclude(false)}>
           Include
         </button>
       </span>
-      <button type="button" data-testid="view-3d-button" disabled={none || busy} onClick={handlers.viewIn3d}>
+      <button type="button" data-testid="view-3d-button" disabled={none || off} title={blocked ? `choosing what the 3D view shows ${blocked}` : undefined} onClick={handlers.viewIn3d}>
         View in 3D
       </button>
       <span class="group">
@@ -73,9 +78,9 @@ export function BulkActions({
           type="button"
           class="primary"
           data-testid="make-dataset-button"
-          disabled={busy || name.trim() === ""}
+          disabled={off || name.trim() === ""}
           onClick={() => handlers.makeDataset(name.trim())}
-          title={none ? "From every demo matching the current filter" : "From the selected demos"}
+          title={why ?? (none ? "From every demo matching the current filter" : "From the selected demos")}
         >
           Make dataset {none ? `from filter${total !== null ? ` (${total})` : ""}` : `from ${selected}`}
         </button>

@@ -11,7 +11,8 @@ export function ConnectionStatus({
   onRetry: () => void;
 }) {
   const text = connectionText(state);
-  const problem = text === BUSY_TEXT ? "busy" : text === UNREACHABLE_TEXT ? "unreachable" : null;
+  const problem =
+    state.kind === "refused" ? "unreachable" : text === BUSY_TEXT ? "busy" : text === UNREACHABLE_TEXT ? "unreachable" : null;
   return (
     <div class={`connection ${problem ? `banner banner-${problem}` : state.kind}`} role={problem ? "alert" : "status"}>
       <span data-testid="connection-status">{text}</span>

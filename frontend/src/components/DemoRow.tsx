@@ -3,6 +3,7 @@ import { parseTagList } from "../api/listQuery";
 import { trajectoryUrl } from "../api/client";
 import type { Demo, DemoUpdate } from "../api/types";
 import { compact, num, shortDate } from "./format";
+import { useBlocked } from "../auth/useAuth";
 
 export interface RowActions {
   patch: (demo: Demo, changes: DemoUpdate) => void;
@@ -32,6 +33,11 @@ export function DemoRow({
   actions: RowActions;
 }) {
   const trashed = demo.deleted_at !== null;
+  // Curating needs the operator role, purging for good the admin role: disabled, and why.
+  const blocked = useBlocked("operator");
+  const purgeBlocked = useBlocked("admin");
+  const why = blocked ? `curating ${blocked}` : undefined;
+  const locked = trashed || blocked !== null;
   const tagsText = demo.tags.join(", ");
   const [tags, setTags] = useState(tagsText);
   useEffect(() => setTags(tagsText), [tagsText]);
@@ -76,7 +82,8 @@ export function DemoRow({
         <input
           data-testid="row-tags"
           value={tags}
-          disabled={trashed}
+          disabled={locked}
+          title={why}
           aria-label={`tags of demo ${demo.id}`}
           onInput={(e) => setTags(e.currentTarget.value)}
           onKeyDown={(e) => {
@@ -84,7 +91,7 @@ export function DemoRow({
             if (e.key === "Escape") setTags(tagsText);
           }}
         />
-        <button type="button" class="small" data-testid="row-tags-save" disabled={trashed || !tagsDirty} onClick={saveTags}>
+        <button type="button" class="small" data-testid="row-tags-save" disabled={locked || !tagsDirty} title={why} onClick={saveTags}>
           Save
         </button>
       </td>
@@ -93,7 +100,8 @@ export function DemoRow({
           data-testid="row-rating"
           aria-label={`rating of demo ${demo.id}`}
           value={demo.rating == null ? "" : String(demo.rating)}
-          disabled={trashed}
+          disabled={locked}
+          title={why}
           onChange={(e) => {
             const value = e.currentTarget.value;
             actions.patch(demo, { rating: value === "" ? null : Number(value) });
@@ -121,7 +129,8 @@ export function DemoRow({
           data-testid="row-excluded"
           aria-label={`exclude demo ${demo.id} from datasets`}
           checked={demo.excluded}
-          disabled={trashed}
+          disabled={locked}
+          title={why}
           onChange={(e) => actions.patch(demo, { excluded: e.currentTarget.checked })}
         />
       </td>
@@ -131,25 +140,32 @@ export function DemoRow({
         </button>
         {demo.status === "incomplete" && !trashed && (
           <>
-            <button type="button" class="small" data-testid="row-keep" onClick={() => actions.keep(demo)} title="Save the steps recorded so far">
+            <button type="button" class="small" data-testid="row-keep" disabled={blocked !== null} onClick={() => actions.keep(demo)} title={why ?? "Save the steps recorded so far"}>
               Keep
             </button>
-            <button type="button" class="small danger" data-testid="row-discard" onClick={() => actions.discard(demo)}>
+            <button type="button" class="small danger" data-testid="row-discard" disabled={blocked !== null} title={why} onClick={() => actions.discard(demo)}>
               Discard
             </button>
           </>
         )}
         {trashed ? (
           <>
-            <button type="button" class="small" data-testid="row-restore" onClick={() => actions.restore(demo)}>
+            <button type="button" class="small" data-testid="row-restore" disabled={blocked !== null} title={why} onClick={() => actions.restore(demo)}>
               Restore
             </button>
-            <button type="button" class="small danger" data-testid="row-purge" onClick={() => actions.purge(demo)}>
+            <button
+              type="button"
+              class="small danger"
+              data-testid="row-purge"
+              disabled={purgeBlocked !== null}
+              title={purgeBlocked ? `purging ${purgeBlocked}` : "Delete for good, with its file"}
+              onClick={() => actions.purge(demo)}
+            >
               Purge
             </button>
           </>
         ) : (
-          <button type="button" class="small" data-testid="row-trash" onClick={() => actions.trash(demo)} title="Move to the trash">
+          <button type="button" class="small" data-testid="row-trash" disabled={blocked !== null} onClick={() => actions.trash(demo)} title={why ?? "Move to the trash"}>
             🗑
           </button>
         )}

@@ -3,6 +3,7 @@ import { errorMessage } from "../api/client";
 import { estopRobot } from "../api/robots";
 import type { Robot } from "../api/types";
 import { isEditableTarget } from "../teleop/keyboard";
+import { useBlocked } from "../auth/useAuth";
 
 interface Props {
   /** The robot shown on the page; with none, the stop goes to every online robot. */
@@ -24,9 +25,15 @@ export function EStopButton({ selected, robots }: Props) {
   const [outcome, setOutcome] = useState<Outcome | null>(null);
   const [busy, setBusy] = useState(false);
   const targets = selected ? [selected] : robots.filter((r) => r.online);
+  // The e-stop needs the operator role (never more): a viewer is told so when pressing it.
+  const blocked = useBlocked("operator");
 
   const stop = async () => {
     const robotsToStop = targets;
+    if (blocked !== null) {
+      setOutcome({ ok: false, text: `The e-stop ${blocked}: ask an operator to stop the robot.` });
+      return;
+    }
     if (robotsToStop.length === 0) {
       setOutcome({ ok: false, text: "No robot is online: nothing to stop." });
       return;
@@ -66,7 +73,11 @@ export function EStopButton({ selected, robots }: Props) {
         class="estop"
         data-testid="estop"
         aria-busy={busy}
-        title={`Emergency stop ${who} now (and cancel its campaign). Keys: Escape, or Space when not typing in a field.`}
+        title={
+          blocked
+            ? `The e-stop ${blocked}`
+            : `Emergency stop ${who} now (and cancel its campaign). Keys: Escape, or Space when not typing in a field.`
+        }
         onClick={() => void stop()}
       >
         STOP

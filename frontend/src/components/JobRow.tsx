@@ -1,4 +1,5 @@
 import type { Job } from "../api/types";
+import { useBlocked } from "../auth/useAuth";
 import { routeHref } from "../router";
 import { canCancel, jobInfo } from "../training/jobInfo";
 import { etaText, percent } from "../training/progress";
@@ -26,6 +27,7 @@ export function JobRow({
   const info = jobInfo(job);
   const progress = Math.min(1, Math.max(0, job.progress));
   const cancelling = job.cancel_requested && (job.status === "queued" || job.status === "running");
+  const blocked = useBlocked("operator");
   return (
     <tr
       data-testid="job-row"
@@ -92,8 +94,8 @@ export function JobRow({
             type="button"
             class="small danger"
             data-testid="job-cancel"
-            disabled={!canCancel(job)}
-            title={cancelling ? "cancel requested: the worker stops at its next check" : "cancel this job"}
+            disabled={!canCancel(job) || blocked !== null}
+            title={blocked ? `cancelling ${blocked}` : cancelling ? "cancel requested: the worker stops at its next check" : "cancel this job"}
             onClick={() => onCancel(job)}
           >
             Cancel

@@ -11,6 +11,8 @@ export function connectionText(connection: LiveConnection): string {
       return `live feed lost (${connection.reason}): retrying in ${Math.ceil(connection.retryInMs / 1000)} s`;
     case "not_found":
       return `no live feed: ${connection.reason}`;
+    case "refused":
+      return `no live feed: the studio refused it (${connection.reason})`;
   }
 }
 

@@ -4,6 +4,7 @@ import { pct } from "../training/comparison";
 import { stepsLabel } from "../training/jobRequests";
 import { isEvaluated, metric, onnxParity, outcomesText } from "../training/policyMetrics";
 import { compact, num, shortDate } from "./format";
+import { useBlocked } from "../auth/useAuth";
 
 export function PolicyRow({
   policy,
@@ -27,6 +28,9 @@ export function PolicyRow({
   const std = metric(m, "std_return");
   const parity = onnxParity(m);
   const evaluated = isEvaluated(m);
+  // Drawing rollouts changes the 3D view (operator); the SB3 zip is a pickle: admins only.
+  const blocked = useBlocked("operator");
+  const modelBlocked = useBlocked("admin");
   return (
     <tr data-testid="policy-row" data-policy-id={policy.id} class={highlighted ? "active" : ""}>
       <td>
@@ -67,12 +71,12 @@ export function PolicyRow({
       <td class="nowrap">
         <div class="downloads">
           {POLICY_FILES.map((file) =>
-          file in policy.artifacts ? (
+          file in policy.artifacts && !(file === "model" && modelBlocked) ? (
             <a key={file} class="small" href={policyFileUrl(policy.id, file)} download data-testid={`policy-download-${file}`}>
               {file}
             </a>
           ) : (
-            <span key={file} class="muted">
+            <span key={file} class="muted" title={file === "model" && modelBlocked ? `the SB3 model file ${modelBlocked}` : "not made"}>
               {file}
             </span>
           ),
@@ -84,8 +88,12 @@ export function PolicyRow({
           type="button"
           class="small"
           data-testid="policy-rollouts"
-          disabled={busy || !("onnx" in policy.artifacts)}
-          title="run this policy from the left, centre and right starts and draw the paths in the 3D view"
+          disabled={busy || !("onnx" in policy.artifacts) || blocked !== null}
+          title={
+            blocked
+              ? `drawing rollouts in the 3D view ${blocked}`
+              : "run this policy from the left, centre and right starts and draw the paths in the 3D view"
+          }
           onClick={() => onRollouts(policy)}
         >
           View rollouts in 3D

@@ -2,6 +2,7 @@ import { useEffect, useState } from "preact/hooks";
 import type { Policy, Robot, RunCreate } from "../api/types";
 import { capabilitiesOf, defaultStart, deployablePolicies, whyCannotRun } from "../robot/robots";
 import { DeployStatus } from "./RobotTable";
+import { useBlocked } from "../auth/useAuth";
 
 /** The longest run the server takes (RunCreate.max_seconds). */
 const MAX_RUN_SECONDS = 600;
@@ -21,6 +22,7 @@ export function RobotDeploy({ robot, policies, policiesError, busy, onDeploy, on
   const [choice, setChoice] = useState<number | null>(null);
   const chosen = offered.some((p) => p.id === choice) ? choice : (offered[0]?.id ?? null);
   const tasks = capabilitiesOf(robot).tasks;
+  const blocked = useBlocked("admin");
   return (
     <section class="panel robot-deploy">
       <h3>Deploy a policy</h3>
@@ -39,8 +41,8 @@ export function RobotDeploy({ robot, policies, policiesError, busy, onDeploy, on
           type="button"
           class="primary"
           data-testid="deploy-button"
-          disabled={busy || chosen === null || !robot.online}
-          title={robot.online ? undefined : "the robot is offline"}
+          disabled={busy || chosen === null || !robot.online || blocked !== null}
+          title={blocked ? `deploying ${blocked}` : robot.online ? undefined : "the robot is offline"}
           onClick={() => chosen !== null && onDeploy(chosen)}
         >
           Deploy
@@ -87,7 +89,9 @@ export function RobotRun({ robot, busy, onRun }: RunProps) {
   }, [starts.join(",")]);
   const maxSeconds = Number(seconds);
   const secondsOk = Number.isFinite(maxSeconds) && maxSeconds > 0 && maxSeconds <= MAX_RUN_SECONDS;
-  const why = whyCannotRun(robot);
+  // The role first: a viewer or operator is told that, not that the robot is busy.
+  const blocked = useBlocked("admin");
+  const why = blocked ? `running a policy ${blocked}` : whyCannotRun(robot);
   return (
     <section class="panel robot-run">
       <h3>Run</h3>

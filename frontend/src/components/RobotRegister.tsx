@@ -3,6 +3,7 @@ import { errorMessage } from "../api/client";
 import { createRobot } from "../api/robots";
 import type { RobotBackend, RobotCreated } from "../api/types";
 import { agentCommand } from "../robot/robots";
+import { useBlocked } from "../auth/useAuth";
 
 const BACKENDS: { value: RobotBackend; label: string }[] = [
   { value: "twin", label: "twin (the simulated robot)" },
@@ -15,6 +16,7 @@ export function RobotRegister({ onCreated }: { onCreated: (created: RobotCreated
   const [backend, setBackend] = useState<RobotBackend>("twin");
   const [busy, setBusy] = useState(false);
   const [error, setError] = useState<string | null>(null);
+  const blocked = useBlocked("admin");
 
   const submit = async (event: Event) => {
     event.preventDefault();
@@ -30,6 +32,13 @@ export function RobotRegister({ onCreated }: { onCreated: (created: RobotCreated
     }
   };
 
+  if (blocked !== null) {
+    return (
+      <p class="muted" data-testid="robot-register-blocked">
+        Registering a robot {blocked}.
+      </p>
+    );
+  }
   return (
     <form class="row robot-register" onSubmit={(e) => void submit(e)}>
       <label>

@@ -1,5 +1,6 @@
 import type { Robot } from "../api/types";
 import { heardAgo } from "../robot/robots";
+import { useBlocked } from "../auth/useAuth";
 
 const COLUMNS = ["", "name", "backend", "policy", "deploy", "last heartbeat", "run", "token", ""];
 
@@ -26,6 +27,9 @@ export function DeployStatus({ robot }: { robot: Pick<Robot, "deploy_status" | "
 }
 
 export function RobotTable({ robots, selectedId, now, busy, onSelect, onRotate, onRevoke, onDelete }: Props) {
+  // Tokens and deleting are for admins: the others see the buttons disabled, and why.
+  const blocked = useBlocked("admin");
+  const title = (action: string, text: string) => (blocked ? `${action} ${blocked}` : text);
   // The row selects; its buttons must not.
   const act = (event: Event, action: () => void) => {
     event.stopPropagation();
@@ -78,8 +82,8 @@ export function RobotTable({ robots, selectedId, now, busy, onSelect, onRotate, 
                   type="button"
                   class="small"
                   data-testid="robot-rotate"
-                  disabled={busy}
-                  title="A new token, shown once; the old one stops working and the agent disconnects"
+                  disabled={busy || blocked !== null}
+                  title={title("Rotating the token", "A new token, shown once; the old one stops working and the agent disconnects")}
                   onClick={(e) => act(e, () => onRotate(robot))}
                 >
                   Rotate token
@@ -88,8 +92,8 @@ export function RobotTable({ robots, selectedId, now, busy, onSelect, onRotate, 
                   type="button"
                   class="small danger"
                   data-testid="robot-revoke"
-                  disabled={busy || robot.token_revoked}
-                  title="Refuse the token from now on (rotate to let the robot back)"
+                  disabled={busy || robot.token_revoked || blocked !== null}
+                  title={title("Revoking the token", "Refuse the token from now on (rotate to let the robot back)")}
                   onClick={(e) => act(e, () => onRevoke(robot))}
                 >
                   Revoke
@@ -98,8 +102,8 @@ export function RobotTable({ robots, selectedId, now, busy, onSelect, onRotate, 
                   type="button"
                   class="small danger"
                   data-testid="robot-delete"
-                  disabled={busy}
-                  title="Delete the robot with its runs"
+                  disabled={busy || blocked !== null}
+                  title={title("Deleting a robot", "Delete the robot with its runs")}
                   onClick={(e) => act(e, () => onDelete(robot))}
                 >
                   Delete

@@ -3,6 +3,7 @@ import { ApiError, errorMessage } from "../api/client";
 import { cancelCampaign, getCampaign, startCampaign } from "../api/robots";
 import type { Campaign, Robot } from "../api/types";
 import { usePolling } from "./usePolling";
+import { useBlocked } from "../auth/useAuth";
 
 const POLL_MS = 2000;
 /** The paper's plan: 3 runs from each of P1, P3, P5, then 75 from random starts. */
@@ -28,6 +29,8 @@ export function Sim2RealCampaign({ robot, onFinished }: Props) {
   const [none, setNone] = useState<string | null>(null);
   const [error, setError] = useState<string | null>(null);
   const [busy, setBusy] = useState(false);
+  const blocked = useBlocked("admin");
+  const why = blocked ? `campaigns: ${blocked}` : undefined;
 
   // The last status seen, to tell when a running campaign ends (its runs are in the report).
   const lastStatus = useRef<string | null>(null);
@@ -108,11 +111,11 @@ export function Sim2RealCampaign({ robot, onFinished }: Props) {
           random runs
           <input class="narrow" type="number" min={0} max={1000} data-testid="campaign-random-runs" value={random} onInput={(e) => setRandom(e.currentTarget.value)} />
         </label>
-        <button type="button" class="primary" data-testid="campaign-start" disabled={busy || running || !valid} onClick={() => void start()}>
+        <button type="button" class="primary" data-testid="campaign-start" disabled={busy || running || !valid || why !== undefined} title={why} onClick={() => void start()}>
           Start campaign
         </button>
         {running && (
-          <button type="button" class="danger" data-testid="campaign-cancel" disabled={busy} onClick={() => void cancel()}>
+          <button type="button" class="danger" data-testid="campaign-cancel" disabled={busy || why !== undefined} title={why} onClick={() => void cancel()}>
             Cancel
           </button>
         )}

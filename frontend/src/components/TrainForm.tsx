@@ -1,4 +1,5 @@
 import type { Algo, Dataset, Task } from "../api/types";
+import { useBlocked } from "../auth/useAuth";
 import { ALGOS, ALGO_LABELS, type SubmitMode, TASKS, type TrainForm as Form, needsDataset, presetLabel } from "../training/jobRequests";
 
 export function TrainForm({
@@ -19,6 +20,10 @@ export function TrainForm({
 }) {
   const set = <K extends keyof Form>(key: K, value: Form[K]) => onChange({ ...form, [key]: value });
   const usesDataset = needsDataset(form.algo);
+  // Training needs the operator role: a viewer sees the form, disabled, and why.
+  const blocked = useBlocked("operator");
+  const off = busy || blocked !== null;
+  const why = blocked ? `training ${blocked}` : undefined;
   return (
     <form
       class="panel train-form"
@@ -86,15 +91,15 @@ export function TrainForm({
             onInput={(e) => set("steps", e.currentTarget.value)}
           />
         </label>
-        <button type="submit" data-testid="train-submit" disabled={busy}>
+        <button type="submit" data-testid="train-submit" disabled={off} title={why}>
           Train ({form.steps.trim() || "?"} steps)
         </button>
       </div>
       <div class="row buttons">
-        <button type="button" class="primary" data-testid="train-quick" disabled={busy} onClick={() => onSubmit("quick")}>
+        <button type="button" class="primary" data-testid="train-quick" disabled={off} title={why} onClick={() => onSubmit("quick")}>
           {presetLabel(form.algo, "quick")}
         </button>
-        <button type="button" class="primary" data-testid="train-paper" disabled={busy} onClick={() => onSubmit("paper")}>
+        <button type="button" class="primary" data-testid="train-paper" disabled={off} title={why} onClick={() => onSubmit("paper")}>
           {presetLabel(form.algo, "paper")}
         </button>
       </div>
@@ -109,6 +114,11 @@ export function TrainForm({
           onInput={(e) => set("config", e.currentTarget.value)}
         />
       </details>
+      {why && (
+        <p class="muted small-text" data-testid="train-blocked">
+          You can watch the jobs, but {why}.
+        </p>
+      )}
       {usesDataset && datasets !== null && datasets.length === 0 && (
         <div class="muted" data-testid="train-no-datasets">
           No datasets yet: pick or filter demos in the Library and press “Make dataset”.

@@ -3,6 +3,7 @@ import type { WebSocketLike } from "../teleop/socket";
 import { type LiveConnection, LiveSocket, RENDER_PERIOD_MS, RobotLive } from "./live";
 import { SAMPLE } from "./liveFixtures";
 import { CLOSE_NOT_FOUND, REAL_FRAME, SIM_FRAME } from "./liveMessages";
+import { connectionText } from "../components/LiveRunPanel";
 
 /** A scriptable stand-in for the browser WebSocket: the test plays the server. */
 class FakeSocket implements WebSocketLike {
@@ -56,6 +57,32 @@ describe("LiveSocket", () => {
     vi.advanceTimersByTime(60_000);
     expect(FakeSocket.all).toHaveLength(2);
     expect(states.map((s) => s.kind)).toEqual(["connecting", "connected", "lost", "connecting", "not_found"]);
+  });
+});
+
+describe("LiveSocket when the studio refuses the handshake", () => {
+  it("says not signed in instead of retrying silently", async () => {
+    const checkRefusal = vi.fn(async () => "not signed in");
+    const socket = new LiveSocket({ url: "ws://studio/ws/robots/1/live", createSocket: (u) => new FakeSocket(u), random: () => 0.5, checkRefusal });
+    socket.start();
+    last().serverClose(1006); // closed before it opened: no status, no open event
+    await vi.waitFor(() => expect(socket.connection).toEqual({ kind: "refused", reason: "not signed in" }));
+    vi.advanceTimersByTime(60_000);
+    expect(FakeSocket.all).toHaveLength(1);
+    expect(connectionText(socket.connection)).toBe("no live feed: the studio refused it (not signed in)");
+  });
+
+  it("retries when the check does not explain it, and never asks once the feed spoke", async () => {
+    const checkRefusal = vi.fn(async () => null);
+    const socket = new LiveSocket({ url: "ws://x", createSocket: (u) => new FakeSocket(u), random: () => 0.5, checkRefusal });
+    socket.start();
+    last().serverClose(1006);
+    await vi.waitFor(() => expect(socket.connection.kind).toBe("lost"));
+    vi.advanceTimersByTime(500);
+    last().receive(STATUS);
+    last().serverClose(1006);
+    expect(checkRefusal).toHaveBeenCalledTimes(1);
+    socket.stop();
   });
 });
 

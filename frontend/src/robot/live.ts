@@ -5,6 +5,7 @@ import { type WebSocketLike, backoffDelay, describeClose } from "../teleop/socke
 import { ErrorSeries } from "./framingErrors";
 import { type Camera, CLOSE_NOT_FOUND, type LiveMessage, liveUrl, parseFrame, parseLiveMessage } from "./liveMessages";
 import { EMPTY_VIEW, type LiveView, applyLiveMessage } from "./liveView";
+import { auth } from "../auth/session";
 
 export type LiveConnection =
   | { kind: "connecting"; attempt: number }
@@ -12,7 +13,9 @@ export type LiveConnection =
   | { kind: "connected" }
   | { kind: "lost"; retryInMs: number; reason: string }
   /** No such robot (closed with 4404): no retrying. */
-  | { kind: "not_found"; reason: string };
+  | { kind: "not_found"; reason: string }
+  /** The studio refused the handshake, and why ("not signed in"): no retrying. */
+  | { kind: "refused"; reason: string };
 
 export interface LiveSocketOptions {
   url: string;
@@ -21,6 +24,8 @@ export interface LiveSocketOptions {
   onMessage?: (message: LiveMessage) => void;
   onFrame?: (camera: Camera, jpeg: Blob) => void;
   random?: () => number;
+  /** As TeleopSocketOptions.checkRefusal: why a socket that closed before it opened was refused. */
+  checkRefusal?: () => Promise<string | null>;
 }
 
 /** The socket: it only receives (the server ignores what a browser sends). */
@@ -30,6 +35,7 @@ export class LiveSocket {
   private attempt = 0;
   private retryTimer: ReturnType<typeof setTimeout> | null = null;
   private state: LiveConnection = { kind: "connecting", attempt: 0 };
+  private generation = 0;
 
   constructor(private readonly options: LiveSocketOptions) {}
 
@@ -71,14 +77,41 @@ export class LiveSocket {
       this.closed(0, error instanceof Error ? error.message : "cannot open the socket");
       return;
     }
+    const generation = ++this.generation;
+    let opened = false;
     // ArrayBuffer, not Blob: the camera tag is then read at once, without an async read.
     socket.binaryType = "arraybuffer";
-    socket.onmessage = (event) => this.receive(event.data);
+    socket.onopen = () => {
+      opened = true;
+    };
+    socket.onmessage = (event) => {
+      opened = true; // a socket that brought a message was open, whatever onopen said
+      this.receive(event.data);
+    };
     socket.onclose = (event) => {
       if (this.socket !== socket) return;
       detach(socket);
       this.socket = null;
-      this.closed(event.code, event.reason);
+      const check = this.options.checkRefusal;
+      if (opened || !check) {
+        this.closed(event.code, event.reason);
+        return;
+      }
+      // Refused before it opened (not signed in?): the server says who we are.
+      const stale = () => !this.running || generation !== this.generation;
+      check().then(
+        (refused) => {
+          if (stale()) return;
+          if (refused === null) this.closed(event.code, event.reason);
+          else {
+            this.running = false;
+            this.setState({ kind: "refused", reason: refused });
+          }
+        },
+        () => {
+          if (!stale()) this.closed(event.code, event.reason);
+        },
+      );
     };
     socket.onerror = () => undefined; // the close event follows and does the work
     this.socket = socket;
@@ -140,12 +173,19 @@ export class RobotLive {
 
   constructor(
     readonly robotId: number,
-    options: { createSocket?: (url: string) => WebSocketLike; url?: string; now?: () => number } = {},
+    options: {
+      createSocket?: (url: string) => WebSocketLike;
+      url?: string;
+      now?: () => number;
+      checkRefusal?: () => Promise<string | null>;
+    } = {},
   ) {
     const now = options.now ?? Date.now;
     this.socket = new LiveSocket({
       url: options.url ?? liveUrl(location, robotId),
       ...(options.createSocket ? { createSocket: options.createSocket } : {}),
+      // A live feed only needs the viewer role: a refusal means not signed in.
+      checkRefusal: options.checkRefusal ?? (() => auth.socketRefusal("viewer")),
       onConnection: (connection) => this.update({ ...this.state, connection }, true),
       onMessage: (message) => {
         if (message.type === "step") this.series.push(message);

@@ -15,6 +15,7 @@ import {
   encodeInput,
 } from "./protocol";
 import { type ConnectionState, TeleopSocket, teleopUrl } from "./socket";
+import { auth } from "../auth/session";
 
 /** Up to 60 input messages a second (the protocol's ceiling). */
 export const INPUT_PERIOD_MS = 1000 / 60;
@@ -138,6 +139,8 @@ export class TeleopClient {
       },
       onMessage: (message) => this.receive(message),
       onFrame: (frame) => this.frameListeners.forEach((listener) => listener(frame)),
+      // Driving needs the operator role (app/security/guard.py): a viewer is told so.
+      checkRefusal: () => auth.socketRefusal("operator"),
     });
   }
 
@@ -155,9 +158,13 @@ export class TeleopClient {
     return () => this.frameListeners.delete(listener);
   }
 
-  /** Connect (on the first visit to Capture) and start the input loop; idempotent. */
+  /** Connect (on the first visit to Capture) and start the input loop; idempotent, but a
+   * connection the studio refused (not signed in then) is tried again. */
   start(): void {
-    if (this.started) return;
+    if (this.started) {
+      if (this.state.connection.kind === "refused") this.socket.retryNow();
+      return;
+    }
     this.started = true;
     this.socket.start();
     this.timers.push(setInterval(() => this.poll(), INPUT_PERIOD_MS));
@@ -172,6 +179,22 @@ export class TeleopClient {
 
   retryNow(): void {
     this.socket.retryNow();
+  }
+
+  /** Close the socket and stop the input loop (on signing out); start() begins again. */
+  stop(): void {
+    if (!this.started) return;
+    this.started = false;
+    this.timers.forEach((timer) => clearInterval(timer));
+    this.timers = [];
+    window.removeEventListener("keydown", this.onKeyDown);
+    window.removeEventListener("keyup", this.onKeyUp);
+    window.removeEventListener("blur", this.releaseKeys);
+    document.removeEventListener("visibilitychange", this.releaseKeys);
+    this.held.clear();
+    this.socket.stop();
+    this.lastSent = null;
+    this.update({ connection: { kind: "connecting", attempt: 0, retrying: null }, hello: null, telemetry: null, pending: null });
   }
 
   /** Keys drive the robot only while the Capture page is shown. */

@@ -1,5 +1,5 @@
 import { afterEach, beforeEach, describe, expect, it, vi } from "vitest";
-import { BUSY_TEXT, UNREACHABLE_TEXT, connectionText } from "./connectionText";
+import { BUSY_TEXT, UNREACHABLE_TEXT, connectionText, refusedText } from "./connectionText";
 import type { ServerMessage } from "./protocol";
 import {
   BACKOFF_MAX_MS,
@@ -203,6 +203,70 @@ describe("TeleopSocket", () => {
   });
 });
 
+describe("TeleopSocket when the studio refuses the handshake", () => {
+  /** As `setup`, with a refusal check the test answers. */
+  function refusing(answer: () => Promise<string | null>) {
+    const states: ConnectionState[] = [];
+    const checks = vi.fn(answer);
+    const socket = new TeleopSocket({
+      url: "ws://studio/ws/teleop",
+      createSocket: (url) => new FakeSocket(url),
+      onStatus: (s) => states.push(s),
+      random: () => 0.5,
+      checkRefusal: checks,
+    });
+    return { socket, states, checks, last: () => FakeSocket.all[FakeSocket.all.length - 1]! };
+  }
+
+  it("says why and stops retrying when the check explains it (not signed in)", async () => {
+    const { socket, states, checks, last } = refusing(async () => "not signed in");
+    socket.start();
+    last().serverClose(1006); // a refused handshake: no open event, then close 1006
+    await vi.waitFor(() => expect(socket.status).toEqual({ kind: "refused", reason: "not signed in" }));
+    expect(checks).toHaveBeenCalledTimes(1);
+    vi.advanceTimersByTime(60_000);
+    expect(FakeSocket.all).toHaveLength(1); // no loop of silent retries
+    expect(connectionText(states[states.length - 1]!)).toBe(refusedText("not signed in"));
+    expect(refusedText("not signed in")).toContain("not signed in");
+    // Signed in again: retryNow connects.
+    socket.retryNow();
+    expect(FakeSocket.all).toHaveLength(2);
+    socket.stop();
+  });
+
+  it("retries as for a lost connection when the check cannot explain it", async () => {
+    const { socket, last } = refusing(async () => null);
+    socket.start();
+    last().serverClose(1006);
+    await vi.waitFor(() => expect(socket.status.kind).toBe("unreachable"));
+    vi.advanceTimersByTime(500);
+    expect(FakeSocket.all).toHaveLength(2);
+    socket.stop();
+  });
+
+  it("does not ask when the socket had opened (a dropped connection is no refusal)", () => {
+    const { socket, checks, last } = refusing(async () => "not signed in");
+    socket.start();
+    last().open();
+    last().hello();
+    last().serverClose(1006);
+    expect(checks).not.toHaveBeenCalled();
+    expect(socket.status.kind).toBe("unreachable");
+    socket.stop();
+  });
+
+  it("ignores an answer that comes after stop()", async () => {
+    let answer: (value: string | null) => void = () => undefined;
+    const { socket, states, last } = refusing(() => new Promise((resolve) => (answer = resolve)));
+    socket.start();
+    last().serverClose(1006);
+    socket.stop();
+    answer("not signed in");
+    await Promise.resolve();
+    expect(states.some((s) => s.kind === "refused")).toBe(false);
+  });
+});
+
 describe("describeClose", () => {
   it("explains the close codes", () => {
     expect(describeClose(1009, "message over 16384 bytes")).toBe("message over 16384 bytes");
@@ -218,5 +282,6 @@ describe("connectionText", () => {
     expect(connectionText({ kind: "connected" })).toBe("connected");
     expect(connectionText({ kind: "unreachable", retryInMs: 1, reason: "x" })).toBe("Server unreachable — retrying…");
     expect(connectionText({ kind: "busy", retryInMs: 1 })).toBe("Studio busy: another tab is driving the robot");
+    expect(connectionText({ kind: "refused", reason: "not signed in" })).toBe("The studio refused the connection: not signed in");
   });
 });

@@ -2,6 +2,9 @@
 // server, and automatic reconnection with exponential backoff. The socket says
 // "connected" only once the server's `hello` arrived: a busy studio accepts the
 // socket, answers an error and closes it with 4409, and that must not flash "connected".
+// A handshake the studio refuses (not signed in, a role too low, another site's page)
+// closes before it opens, and the browser tells no more than that: `checkRefusal` asks
+// the server who we are, and a refusal it explains stops the retrying until retryNow().
 import {
   CLOSE_BUSY,
   CLOSE_TOO_BIG,
@@ -16,7 +19,9 @@ export type ConnectionState =
   | { kind: "connecting"; attempt: number; retrying: "busy" | "unreachable" | null }
   | { kind: "connected" }
   | { kind: "unreachable"; retryInMs: number; reason: string }
-  | { kind: "busy"; retryInMs: number };
+  | { kind: "busy"; retryInMs: number }
+  /** The studio refused the handshake, and why ("not signed in"): no retrying. */
+  | { kind: "refused"; reason: string };
 
 /** The bits of the browser WebSocket this client uses (tests pass a fake). */
 export interface WebSocketLike {
@@ -40,6 +45,11 @@ export interface TeleopSocketOptions {
   random?: () => number;
   /** With no frame from the server for this long, the connection counts as dead. */
   watchdogMs?: number;
+  /**
+   * Called when a socket closed before it opened: why the studio refused it ("not signed
+   * in"), or null when that is not known (then it retries as for any lost connection).
+   */
+  checkRefusal?: () => Promise<string | null>;
 }
 
 const OPEN = 1;
@@ -83,6 +93,8 @@ export class TeleopSocket {
   private lastHeardAt = 0;
   private lastProblem: "busy" | "unreachable" | null = null;
   private state: ConnectionState = { kind: "connecting", attempt: 0, retrying: null };
+  /** Counts sockets, so that an answer about an old one is ignored. */
+  private generation = 0;
 
   constructor(private readonly options: TeleopSocketOptions) {}
 
@@ -122,7 +134,8 @@ export class TeleopSocket {
     }
   }
 
-  /** Reconnect now instead of waiting for the backoff (the banner's "retry" button). */
+  /** Reconnect now instead of waiting for the backoff (the banner's "retry" button, or
+   * signing in after a refusal). */
   retryNow(): void {
     if (!this.running || this.socket) return;
     if (this.retryTimer !== null) clearTimeout(this.retryTimer);
@@ -160,13 +173,22 @@ export class TeleopSocket {
       this.scheduleReconnect(0, error instanceof Error ? error.message : "cannot open the socket");
       return;
     }
+    const generation = ++this.generation;
+    let opened = false;
     socket.binaryType = "blob";
-    socket.onmessage = (event) => this.receive(event.data);
+    socket.onopen = () => {
+      opened = true;
+    };
+    socket.onmessage = (event) => {
+      opened = true; // a socket that brought a message was open, whatever onopen said
+      this.receive(event.data);
+    };
     socket.onclose = (event) => {
       if (this.socket !== socket) return;
       detach(socket);
       this.socket = null;
-      this.scheduleReconnect(event.code, event.reason);
+      if (opened || !this.options.checkRefusal) this.scheduleReconnect(event.code, event.reason);
+      else this.closedBeforeOpen(generation, event.code, event.reason, this.options.checkRefusal);
     };
     // An error is always followed by a close event, which does the work.
     socket.onerror = () => undefined;
@@ -206,6 +228,25 @@ export class TeleopSocket {
       // already closing
     }
     this.scheduleReconnect(code, reason);
+  }
+
+  /** The handshake failed: refused (say why, stop) or the studio is away (retry). */
+  private closedBeforeOpen(generation: number, code: number, reason: string, check: () => Promise<string | null>): void {
+    const stale = () => !this.running || generation !== this.generation || this.socket !== null;
+    check().then(
+      (refused) => {
+        if (stale()) return;
+        if (refused === null) {
+          this.scheduleReconnect(code, reason);
+          return;
+        }
+        this.lastProblem = null;
+        this.setState({ kind: "refused", reason: refused });
+      },
+      () => {
+        if (!stale()) this.scheduleReconnect(code, reason);
+      },
+    );
   }
 
   private scheduleReconnect(code: number, reason: string): void {

@@ -1,0 +1,393 @@
+"""Property-based tests over the OpenAPI spec: no input gives a 5xx, and a refused one writes nothing.
+
+For every operation of `app.openapi()` and every field it takes (path and query
+parameters, each field of its JSON body down to nested objects, an upload's file), a
+request is built from the spec with that one field mutated: NaN, Infinity, -Infinity and
+1e309 (as raw JSON text, since json.dumps refuses them), null, a value of the wrong type
+(a string for a number, a number for a string, a list for an object, an object for a
+list), a string of 100 KB, an array of 20,000 items, an integer beyond 64 bits. Then
+hypothesis draws whole requests of such values for random operations (derandomized: the
+same examples every run). Whatever comes in, the answer is below 500, and a 4xx leaves
+the demos, tags, datasets, jobs and robots tables and the data folder as they were.
+
+Nothing is skipped: the operations that would start long work or drive a robot answer
+409 here (no robot is online and the 3D viewer is not running), and a job queued is only
+a row (no worker runs).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from sqlalchemy import text
+
+RAW = "\x00raw:"
+"""A JSON value marked to be sent as the raw text after the marker (json.dumps refuses NaN)."""
+HUGE_STRING = "x" * 100_000
+HUGE_ARRAY_ITEMS = 20_000
+MUTATIONS: dict[str, Any] = {
+    "NaN": RAW + "NaN",
+    "Infinity": RAW + "Infinity",
+    "-Infinity": RAW + "-Infinity",
+    "1e309": RAW + "1e309",
+    "beyond 64 bits": RAW + "9" * 30,
+    "null": None,
+    "a string": "x",
+    "a number": 12345,
+    "a list": [1],
+    "an object": {"a": 1},
+    "a boolean": True,
+    "100 KB": HUGE_STRING,
+    "20,000 items": ["x"] * HUGE_ARRAY_ITEMS,
+    "a NUL": "a\x00b",
+}
+LONG_PARAMETER = "x" * 8_000
+"""Path and query values are capped by the URL (uvicorn's h11 takes request lines of 16 KiB at most)."""
+QUERY_MUTATIONS = ["nan", "inf", "-Infinity", "1e309", "9" * 30, "-1", "", "x", "a\x00b", LONG_PARAMETER]
+COUNTED = {
+    "demos": ("count(*)", "max(updated_at)"),
+    "tags": ("count(*)",),
+    "demo_tags": ("count(*)",),
+    "datasets": ("count(*)",),
+    "dataset_versions": ("count(*)",),
+    "jobs": ("count(*)",),
+    "robots": ("count(*)", "max(token_created_at)"),
+}
+"""What a refused request must leave as it was, per table."""
+BASE_BODIES: dict[str, dict[str, Any]] = {
+    # Bodies whose valid form the schema cannot tell (a choice between fields, checked by a
+    # validator): the mutations then hit the field, not the missing choice.
+    "POST /api/jobs": {"algo": "ppo", "task": "base"},
+    "POST /api/datasets": {"name": "fuzz-2", "demo_ids": [1]},
+    "PATCH /api/datasets/{dataset_id}": {"add": [2]},
+}
+
+
+def train_config_fields() -> list[tuple[str | int, ...]]:
+    """A job's `config` is an open object in the spec; its fields are TrainConfig's."""
+    from dataclasses import fields, is_dataclass
+
+    from worker.config import TrainConfig
+
+    paths: list[tuple[str | int, ...]] = []
+    for outer in fields(TrainConfig):
+        paths.append(("config", outer.name))
+        default = outer.default_factory() if callable(outer.default_factory) else None  # type: ignore[misc]
+        if is_dataclass(default):
+            paths += [("config", outer.name, inner.name) for inner in fields(default)]
+    return paths
+
+
+CONFIG_MUTATIONS = ["NaN", "1e309", "null", "a string", "a list", "100 KB"]
+
+
+@dataclass
+class Operation:
+    method: str
+    path: str
+    spec: dict[str, Any] = field(repr=False)
+    parameters: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    body: dict[str, Any] | None = field(default=None, repr=False)
+    """The JSON body's schema, if it takes one."""
+    form: bool = False
+
+    @property
+    def name(self) -> str:
+        return f"{self.method.upper()} {self.path}"
+
+
+class Spec:
+    """The spec's operations, and example values built from its schemas."""
+
+    def __init__(self, document: dict[str, Any], ids: dict[str, int]) -> None:
+        self.document = document
+        self.ids = ids
+        self.operations: list[Operation] = []
+        for path, entries in document["paths"].items():
+            for method, operation in entries.items():
+                content = operation.get("requestBody", {}).get("content", {})
+                self.operations.append(
+                    Operation(
+                        method,
+                        path,
+                        operation,
+                        operation.get("parameters", []),
+                        content.get("application/json", {}).get("schema"),
+                        "multipart/form-data" in content,
+                    )
+                )
+        # Writes that remove what later requests use go last (a 2xx may delete a robot).
+        self.operations.sort(key=lambda op: (op.method == "delete" or op.path.endswith("/purge"), op.name))
+
+    def resolve(self, schema: dict[str, Any]) -> dict[str, Any]:
+        while "$ref" in schema:
+            schema = self.document["components"]["schemas"][schema["$ref"].rsplit("/", 1)[1]]
+        if "anyOf" in schema:
+            options = [option for option in schema["anyOf"] if option.get("type") != "null"]
+            return self.resolve(options[0]) if options else schema
+        return schema
+
+    def example(self, schema: dict[str, Any], name: str = "") -> Any:
+        """A value the schema likely accepts (ids: ones that exist)."""
+        schema = self.resolve(schema)
+        if "default" in schema and schema["default"] is not None:
+            return schema["default"]
+        if "enum" in schema:
+            return schema["enum"][0]
+        kind = schema.get("type")
+        if kind == "integer":
+            singular = name.removesuffix("s")
+            return self.ids.get(singular, self.ids.get(name, max(int(schema.get("minimum", 1)), 1)))
+        if kind == "number":
+            return float(schema.get("minimum", 0)) + 1.0 if "maximum" not in schema else float(schema["maximum"])
+        if kind == "boolean":
+            return False
+        if kind == "string":
+            choices = re.fullmatch(r"\^\(?-?\(?([\w|]+)\)?\$", schema.get("pattern", ""))
+            if choices:
+                return choices.group(1).split("|")[0]
+            if schema.get("format") == "date-time":
+                return "2024-01-01T00:00:00Z"
+            return "a" * max(int(schema.get("minLength", 1)), 1)
+        if kind == "array":
+            return [self.example(schema.get("items", {}), name) for _ in range(int(schema.get("minItems", 1)))]
+        if kind == "object" or "properties" in schema:
+            required = schema.get("required", [])
+            return {
+                key: self.example(value, key) for key, value in schema.get("properties", {}).items() if key in required
+            }
+        return "a"
+
+    def fields(self, schema: dict[str, Any], depth: int = 0) -> Iterator[tuple[str | int, ...]]:
+        """Paths of the fields of a body schema, nested objects and first items included."""
+        schema = self.resolve(schema)
+        for key, value in schema.get("properties", {}).items():
+            yield (key,)
+            if depth < 2:
+                inner = self.resolve(value)
+                for path in self.fields(inner, depth + 1):
+                    yield (key, *path)
+                if inner.get("type") == "array":
+                    for path in self.fields(inner.get("items", {}), depth + 1):
+                        yield (key, 0, *path)
+
+    def body(self, operation: Operation) -> Any:
+        assert operation.body is not None
+        return BASE_BODIES.get(operation.name) or self.example(operation.body)
+
+    def path_of(self, operation: Operation, overrides: dict[str, str] | None = None) -> str:
+        path = operation.path
+        for parameter in operation.parameters:
+            if parameter["in"] == "path":
+                name = parameter["name"]
+                value = (overrides or {}).get(name, str(self.ids.get(name.removesuffix("_id"), 1)))
+                path = path.replace("{" + name + "}", _quote(value))
+        return path
+
+
+def _quote(value: str) -> str:
+    from urllib.parse import quote
+
+    return quote(value, safe="")
+
+
+def set_at(document: Any, path: tuple[str | int, ...], value: Any) -> Any:
+    """`document` with the value at `path` replaced (objects and lists made as needed)."""
+    if not path:
+        return value
+    head, rest = path[0], path[1:]
+    if isinstance(head, int):
+        items = list(document) if isinstance(document, list) else []
+        items = items or [None]
+        items[0] = set_at(items[0], rest, value)
+        return items
+    container = dict(document) if isinstance(document, dict) else {}
+    container[head] = set_at(container.get(head), rest, value)
+    return container
+
+
+def encode(document: Any) -> bytes:
+    """JSON text, with the RAW-marked strings written as the raw text they carry."""
+    raws: list[str] = []
+
+    def mark(value: Any) -> Any:
+        if isinstance(value, str) and value.startswith(RAW):
+            raws.append(value.removeprefix(RAW))
+            return f"__raw_{len(raws) - 1}__"
+        if isinstance(value, dict):
+            return {key: mark(item) for key, item in value.items()}
+        if isinstance(value, list):
+            return [mark(item) for item in value]
+        return value
+
+    text_ = json.dumps(mark(document))
+    for index, raw in enumerate(raws):
+        text_ = text_.replace(f'"__raw_{index}__"', raw)
+    return text_.encode()
+
+
+# -- the studio under test -----------------------------------------------------------------
+
+
+@pytest.fixture
+def studio_under_test(client, add_demo, studio):
+    """A library with something to find behind every path id: demos, a dataset, a job, a robot."""
+    demos = [add_demo("base", i) for i in range(3)]
+    dataset = client.post("/api/datasets", json={"name": "fuzz", "demo_ids": [d.id for d in demos]}).json()
+    job = client.post("/api/jobs", json={"algo": "ppo", "task": "base"}).json()
+    robot = client.post("/api/robots", json={"name": "fuzzbot", "backend": "twin"}).json()
+    ids = {
+        "demo": demos[0].id,
+        "id": demos[0].id,
+        "dataset": dataset["id"],
+        "version": dataset["version_id"],
+        "dataset_version": dataset["version_id"],
+        "job": job["id"],
+        "robot": robot["id"],
+    }
+    spec = Spec(client.get("/openapi.json").json(), ids)
+    return client, studio, spec
+
+
+def snapshot(studio) -> tuple[Any, ...]:
+    columns = ", ".join(f"(SELECT {what} FROM {table})" for table, whats in COUNTED.items() for what in whats)
+    with studio.db.engine.connect() as connection:
+        rows = tuple(connection.execute(text(f"SELECT {columns}")).one())
+    root = studio.settings.data_dir
+    files = frozenset(
+        (str(path.relative_to(root)), path.stat().st_size)
+        for path in root.rglob("*")
+        if path.is_file() and not path.name.startswith("studio.db")
+    )
+    return rows, files
+
+
+class Checker:
+    """Sends requests and checks each answer: below 500; a 4xx wrote nothing and is JSON."""
+
+    def __init__(self, client, studio) -> None:
+        self.client = client
+        self.studio = studio
+        self.state = snapshot(studio)
+        self.sent = 0
+
+    def check(self, what: str, method: str, path: str, refused: bool = False, **request: Any) -> None:
+        """`refused`: the request holds a value no route may take (NaN in JSON, say): a 4xx."""
+        response = self.client.request(method.upper(), path, **request)
+        self.sent += 1
+        assert response.status_code < 500, f"{what}: {response.status_code} {response.text[:500]}"
+        assert not refused or 400 <= response.status_code < 500, f"{what}: {response.status_code} {response.text[:500]}"
+        after = snapshot(self.studio)
+        if 400 <= response.status_code < 500:
+            assert after == self.state, f"{what}: {response.status_code} but it wrote: {self.state} -> {after}"
+            assert response.headers["content-type"].startswith("application/json"), what
+        self.state = after
+
+
+def request_for(spec: Spec, operation: Operation, body: Any = None, query: Any = None, path: str | None = None):
+    request: dict[str, Any] = {"params": query or {}}
+    if operation.body is not None:
+        request["content"] = encode(spec.body(operation) if body is None else body)
+        request["headers"] = {"content-type": "application/json"}
+    if operation.form:
+        request["files"] = {"file": ("demos.zip", b"not a zip", "application/zip")}
+    return path or spec.path_of(operation), request
+
+
+def test_every_field_of_every_operation_survives_every_mutation(studio_under_test):
+    client, studio, spec = studio_under_test
+    checker = Checker(client, studio)
+    for operation in spec.operations:
+        for parameter in operation.parameters:
+            name, where = parameter["name"], parameter["in"]
+            for value in QUERY_MUTATIONS:
+                what = f"{operation.name} {where} {name}={value[:20]!r}"
+                if where == "path":
+                    path, request = request_for(spec, operation, path=spec.path_of(operation, {name: value}))
+                elif where == "query":
+                    path, request = request_for(spec, operation, query={name: value})
+                    request["refused"] = "\x00" in value or (
+                        value in ("nan", "inf", "-Infinity", "1e309") and '"number"' in json.dumps(parameter["schema"])
+                    )
+                elif where == "header" and "\x00" not in value:
+                    path, request = request_for(spec, operation)
+                    request["headers"] = {**request.get("headers", {}), name: value}
+                else:
+                    continue
+                checker.check(what, operation.method, path, **request)
+            if parameter["schema"].get("type") == "array" or "array" in json.dumps(parameter["schema"]):
+                path, request = request_for(spec, operation, query=[(name, "x")] * 2_000)
+                checker.check(f"{operation.name} {name} x 2000", operation.method, path, **request)
+        if operation.body is not None:
+            base = spec.body(operation)
+            mutated = [(path, list(MUTATIONS)) for path in [(), *spec.fields(operation.body)]]
+            if operation.name == "POST /api/jobs":
+                mutated += [(path, CONFIG_MUTATIONS) for path in train_config_fields()]
+            for field_path, labels in mutated:
+                for label in labels:
+                    value = MUTATIONS[label]
+                    path, request = request_for(spec, operation, body=set_at(base, field_path, value))
+                    refused = isinstance(value, str) and (value.startswith(RAW) or "\x00" in value)
+                    what = f"{operation.name} body {field_path} = {label}"
+                    checker.check(what, operation.method, path, refused=refused, **request)
+        if operation.form:
+            for content in (b"", b"PK\x03\x04" + b"\x00" * 100, HUGE_STRING.encode()):
+                path, request = request_for(spec, operation)
+                request["files"] = {"file": ("demos.zip", content, "application/zip")}
+                checker.check(f"{operation.name} file of {len(content)} bytes", operation.method, path, **request)
+            path, request = request_for(spec, operation)
+            request.pop("files")
+            checker.check(f"{operation.name} without its file", operation.method, path, **request)
+    assert checker.sent > 1000  # the sweep really ran
+
+
+def json_values() -> st.SearchStrategy[Any]:
+    """Any JSON value, and the values JSON has not (NaN, Infinity, 1e309, huge integers)."""
+    scalars = st.one_of(
+        st.none(),
+        st.booleans(),
+        st.integers(min_value=-(2**70), max_value=2**70),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.sampled_from([RAW + "1e309", RAW + "-1e400", RAW + "NaN", "", HUGE_STRING, "a\x00b", "\ud800"]),
+        st.text(max_size=20),
+    )
+    return st.recursive(
+        scalars,
+        lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+        max_leaves=8,
+    )
+
+
+@settings(
+    max_examples=150,
+    derandomize=True,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(data=st.data())
+def test_random_requests_built_from_the_spec_never_answer_5xx(studio_under_test, data):
+    client, studio, spec = studio_under_test
+    checker = Checker(client, studio)
+    operation = data.draw(st.sampled_from([op for op in spec.operations if op.method != "delete"]), "operation")
+    query = {
+        parameter["name"]: data.draw(st.sampled_from(QUERY_MUTATIONS) | st.text(max_size=12), parameter["name"])
+        for parameter in operation.parameters
+        if parameter["in"] == "query" and data.draw(st.booleans())
+    }
+    body = None
+    if operation.body is not None:
+        body = spec.body(operation)
+        for field_path in data.draw(
+            st.lists(st.sampled_from([(), *spec.fields(operation.body)]), max_size=3), "fields"
+        ):
+            body = set_at(body, field_path, data.draw(json_values(), str(field_path)))
+    path, request = request_for(spec, operation, body=body, query=query)
+    checker.check(operation.name, operation.method, path, **request)
