@@ -184,7 +184,7 @@ class AccountStore:
         with self.db.session() as session:
             user = session.exec(select(User).where(User.name == name.strip())).first()
         if user is None:
-            passwords.verify_password(passwords.DUMMY_HASH, password)  # as long as a real check
+            passwords.verify_password(passwords.dummy_hash(), password)  # as long as a real check
             raise SignInError("wrong name or password")
         if not passwords.verify_password(user.password_hash, password) or user.disabled:
             raise SignInError("wrong name or password")

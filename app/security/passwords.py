@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
 
@@ -9,8 +11,13 @@ MAX_LENGTH = 1024
 """Longer passwords are refused before hashing: argon2's cost grows with the input."""
 
 _hasher = PasswordHasher()
-DUMMY_HASH = _hasher.hash("a password nobody has")
-"""Verified against when the user does not exist, so that the answer takes as long."""
+
+
+@cache
+def dummy_hash() -> str:
+    """Verified against when the user does not exist, so that the answer takes as long
+    (made on first use: every `dolly` process imports this module)."""
+    return _hasher.hash("a password nobody has")
 
 
 def hash_password(password: str) -> str:
