@@ -14,8 +14,9 @@ import signal
 import subprocess
 import time
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -36,6 +37,23 @@ ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 PATIENCE_MS = 60_000
 """How long an assertion on the page waits for what it expects (Playwright's default is
 5 s). Only a failing test waits this long; a busy or slow machine needs more than 5 s."""
+
+PATIENCE_S = PATIENCE_MS / 1000
+
+
+def eventually(
+    check: Callable[[], Any], what: str = "the change reached the server", timeout_s: float = PATIENCE_S
+) -> Any:
+    """Poll `check()` until it gives something true, and give that back (the UI writes to
+    the API asynchronously; a studio prints its lines once it answers)."""
+    deadline = time.monotonic() + timeout_s
+    while not (result := check()):
+        if time.monotonic() > deadline:
+            raise AssertionError(f"never happened: {what}")
+        time.sleep(0.1)
+    return result
+
+
 UI_BUILT = Path(__file__).resolve().parents[2] / "frontend" / "dist" / "index.html"
 
 VIRTUAL_GAMEPAD = """

@@ -14,7 +14,6 @@ import os
 import re
 import subprocess
 import threading
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -27,6 +26,7 @@ import pytest
 from tests.e2e.conftest import (
     PATIENCE_MS,
     Studio,
+    eventually,
     screenshot,
     sign_in,
     start_studio,
@@ -37,19 +37,8 @@ from tests.test_cli import DOLLY
 
 pytestmark = pytest.mark.slow
 
-PATIENCE_S = PATIENCE_MS / 1000
 # The studios here need no training worker and no 3D viewer: fewer processes on a small machine.
 LEAN = ("--no-worker", "--no-viewer")
-
-
-def eventually(check: Callable[[], Any], what: str, timeout_s: float = PATIENCE_S) -> Any:
-    """Poll `check()` until it gives something true, and give that back."""
-    deadline = time.monotonic() + timeout_s
-    while not (result := check()):
-        if time.monotonic() > deadline:
-            raise AssertionError(f"never happened: {what}")
-        time.sleep(0.1)
-    return result
 
 
 def printed(process: subprocess.Popen[str], pattern: str) -> re.Match[str]:

@@ -9,12 +9,11 @@ import json
 import os
 import re
 import subprocess
-import time
 import urllib.request
 
 import pytest
 
-from tests.e2e.conftest import screenshot
+from tests.e2e.conftest import eventually, screenshot
 from tests.test_cli import DOLLY
 
 pytestmark = pytest.mark.slow
@@ -23,15 +22,6 @@ pytestmark = pytest.mark.slow
 def api(studio, path: str) -> dict:
     with urllib.request.urlopen(f"{studio.url}{path}", timeout=30) as response:
         return json.loads(response.read())
-
-
-def eventually(check, timeout_s: float = 60.0) -> None:
-    """Poll `check()` until it is true (the UI writes to the API asynchronously)."""
-    deadline = time.monotonic() + timeout_s
-    while not check():
-        if time.monotonic() > deadline:
-            raise AssertionError("the change never reached the server")
-        time.sleep(0.1)
 
 
 def number(page, testid: str) -> float:
