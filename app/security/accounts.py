@@ -60,6 +60,12 @@ def _aware(moment: datetime | None) -> datetime | None:
     return moment
 
 
+def token_active(token: ApiToken, now: datetime) -> bool:
+    """Neither revoked nor expired."""
+    expires_at = _aware(token.expires_at)
+    return token.revoked_at is None and (expires_at is None or expires_at > now)
+
+
 def check_name(name: str) -> str:
     name = name.strip()
     if not name or len(name) > NAME_MAX_LENGTH or not name.isprintable():
@@ -321,10 +327,7 @@ class AccountStore:
         now = utc_now()
         with self.db.session() as session:
             token = session.exec(select(ApiToken).where(ApiToken.token_hash == _hash(secret))).first()
-            if token is None or token.revoked_at is not None:
-                return None
-            expires_at = _aware(token.expires_at)
-            if expires_at is not None and expires_at <= now:
+            if token is None or not token_active(token, now):
                 return None
             last_used = _aware(token.last_used_at)
             if last_used is None or now - last_used >= LAST_USED_RESOLUTION:
@@ -343,8 +346,7 @@ class AccountStore:
         with self.db.session() as session:
             if principal.via == "token":
                 token = session.get(ApiToken, principal.token_id)
-                expires_at = _aware(token.expires_at) if token is not None else None
-                if token is None or token.revoked_at is not None or (expires_at is not None and expires_at <= now):
+                if token is None or not token_active(token, now):
                     return None
                 return Principal(name=principal.name, role=Role(token.role), via="token", token_id=token.id)
             row = session.get(UserSession, principal.session_id)

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app.api.deps import AdminOnly, PrincipalDep, StudioDep
 from app.models import utc_now
-from app.security.accounts import TOKEN_DEFAULT_DAYS, TOKEN_MAX_DAYS, AccountError
+from app.security.accounts import TOKEN_DEFAULT_DAYS, TOKEN_MAX_DAYS, AccountError, token_active
 from app.security.models import NAME_MAX_LENGTH, ApiToken, User
 from app.security.passwords import MAX_LENGTH as PASSWORD_MAX_LENGTH
 from app.security.principal import Role
@@ -94,11 +94,7 @@ class UserList(BaseModel):
 
 def _token_public(token: ApiToken) -> TokenPublic:
     assert token.id is not None
-    expires_at = token.expires_at
-    if expires_at is not None and expires_at.tzinfo is None:
-        expires_at = expires_at.replace(tzinfo=utc_now().tzinfo)
-    active = token.revoked_at is None and (expires_at is None or expires_at > utc_now())
-    return TokenPublic(**token.model_dump(exclude={"token_hash"}), active=active)
+    return TokenPublic(**token.model_dump(exclude={"token_hash"}), active=token_active(token, utc_now()))
 
 
 def _user_public(user: User) -> UserPublic:
