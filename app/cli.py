@@ -52,26 +52,31 @@ def _run_sim(args: argparse.Namespace) -> int:
     import numpy as np
 
     from robot.envs.dolly_in import DollyInEnv
-    from robot.evaluation import EpisodeResult, run_episode, summarize
+    from robot.evaluation import EpisodeResult, run_episode, run_episodes, summarize
     from robot.expert import ScriptedExpert
     from robot.video import VIDEO_SUFFIXES, write_video
 
     if args.video and not args.video.lower().endswith(VIDEO_SUFFIXES):
         raise SystemExit(f"dolly sim: --video must end in one of {', '.join(VIDEO_SUFFIXES)}")
-    env = DollyInEnv(
-        task=args.task, dynamics=args.dynamics, sensor=args.sensor, start=args.start, max_steps=args.max_steps
-    )
     expert = ScriptedExpert(args.task, args.operator, seed=args.seed)
     results: list[EpisodeResult] = []
     frames: list[np.ndarray] = []
-    try:
-        for episode in range(args.episodes):
-            result, trace = run_episode(env, expert, seed=args.seed + episode, record_frames=bool(args.video))
-            results.append(result)
-            caption = f"{args.task} | episode {episode + 1}/{args.episodes} | {result.start}"
-            frames.extend(_caption(frame, caption) for frame in trace.frames)
-    finally:
-        env.close()
+    if args.dynamics == "kinematic" and args.sensor == "analytic" and not args.video:
+        # All episodes at once on the batched env (the expert drives them side by side).
+        episodes = [(args.start, args.seed + episode) for episode in range(args.episodes)]
+        results = run_episodes(expert, args.task, episodes, max_steps=args.max_steps)
+    else:
+        env = DollyInEnv(
+            task=args.task, dynamics=args.dynamics, sensor=args.sensor, start=args.start, max_steps=args.max_steps
+        )
+        try:
+            for episode in range(args.episodes):
+                result, trace = run_episode(env, expert, seed=args.seed + episode, record_frames=bool(args.video))
+                results.append(result)
+                caption = f"{args.task} | episode {episode + 1}/{args.episodes} | {result.start}"
+                frames.extend(_caption(frame, caption) for frame in trace.frames)
+        finally:
+            env.close()
     summary = summarize(results)
     summary.update(
         task=args.task,

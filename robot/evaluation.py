@@ -16,8 +16,12 @@ import numpy as np
 
 from robot.config import FramingTargets
 from robot.envs.dolly_in import DollyInEnv
+from robot.framing import FRAME_AREA_UNITS
 from robot.metrics import mean_squared_jerk
+from robot.reward import REWARD_FEATURES
 
+BATCH_EPISODES = 256
+"""Episodes `run_episodes` steps together at most."""
 PolicyCallable = Callable[[np.ndarray, Any, Any], tuple[np.ndarray, Any]]
 """imitation's policy callable: (observations, state, episode_starts) -> (actions, state)."""
 
@@ -66,33 +70,45 @@ def score_episode(
     dt_s: float,
     truncated: bool,
 ) -> EpisodeResult:
-    """Score one finished episode from its actions, rewards and infos."""
-    last = infos[-1]
-    framing = last["framing"]
+    """Score one finished episode from its actions, rewards and infos (the reset's first)."""
+    framings = np.array([[f["visible"], f["x"], f["y"], f["area"]] for f in (info["framing"] for info in infos)], float)
+    names = list(infos[-1]["reward_terms"]) if len(infos) > 1 else []
+    terms = np.array([[info["reward_terms"][name] for name in names] for info in infos[1:]], float)
+    outcome = infos[-1].get("outcome") or ("timeout" if truncated else "unfinished")
+    return score_arrays(start, outcome, actions, np.asarray(rewards, float), framings, names, terms, targets, dt_s)
+
+
+def score_arrays(
+    start: str,
+    outcome: str,
+    actions: np.ndarray,
+    rewards: np.ndarray,
+    framings: np.ndarray,
+    term_names: Sequence[str],
+    terms: np.ndarray,
+    targets: FramingTargets,
+    dt_s: float,
+) -> EpisodeResult:
+    """Score one finished episode from its series: (T, A) actions, (T,) rewards, (T + 1, 4)
+    framings from the reset on (visible, x, y, area) and (T, terms) signed reward terms."""
     # The final framing is the last one in which the subject was seen.
-    for info in reversed(infos):
-        if info["framing"]["visible"]:
-            framing = info["framing"]
-            break
-    outcome = last.get("outcome") or ("timeout" if truncated else "unfinished")
-    terms: dict[str, float] = {}
-    for info in infos[1:]:
-        for name, value in info["reward_terms"].items():
-            terms[name] = terms.get(name, 0.0) + value
+    seen = np.flatnonzero(framings[:, 0] > 0.5)
+    _, x, y, area = (float(v) for v in framings[seen[-1] if seen.size else -1])
+    totals = terms.sum(axis=0) if len(terms) else np.zeros(len(term_names))
     return EpisodeResult(
         start=start,
         outcome=outcome,
         success=outcome == "success",
         episode_return=float(np.sum(rewards)),
         length=len(rewards),
-        final_area=float(framing["area"]),
-        final_x=float(framing["x"]),
-        final_y=float(framing["y"]),
-        area_error=abs(float(framing["area"]) - targets.area_pct),
-        x_error=abs(float(framing["x"]) - targets.x),
-        y_error=abs(float(framing["y"]) - targets.y),
+        final_area=area,
+        final_x=x,
+        final_y=y,
+        area_error=abs(area - targets.area_pct),
+        x_error=abs(x - targets.x),
+        y_error=abs(y - targets.y),
         jerk=mean_squared_jerk(actions, dt_s),
-        reward_terms=terms,
+        reward_terms={name: float(total) for name, total in zip(term_names, totals, strict=True)},
     )
 
 
@@ -138,6 +154,108 @@ def run_episode(
         truncated,
     )
     return result, trace
+
+
+def run_episodes(
+    policy: PolicyCallable,
+    task: str,
+    episodes: Sequence[tuple[str, int]],
+    max_steps: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[EpisodeResult]:
+    """Every episode of `episodes` ((start spec, seed) pairs) at once, on one batch of the
+    kinematic dynamics and the analytic sensor (robot.envs.batch): what `run_episode`
+    gives one episode after another on `DollyInEnv(task)` with those seeds and starts, in
+    the time of the longest one. The policy acts on all the observations at once (a
+    robot whose episode has ended stands still; its actions are ignored), so a policy
+    with random draws of its own (the scripted expert's operator) draws in another order
+    than it would episode by episode. `progress(done, total)` is called after every step
+    in which episodes ended. Episodes run in batches of `BATCH_EPISODES` (memory stays
+    bounded however many are asked for)."""
+    results: list[EpisodeResult] = []
+    for first in range(0, len(episodes), BATCH_EPISODES):
+        chunk = episodes[first : first + BATCH_EPISODES]
+
+        def chunk_progress(done: int, total: int, first: int = first) -> None:
+            if progress is not None:
+                progress(first + done, len(episodes))
+
+        results += _run_batch(policy, task, chunk, max_steps, chunk_progress)
+    return results
+
+
+def _run_batch(
+    policy: PolicyCallable,
+    task: str,
+    episodes: Sequence[tuple[str, int]],
+    max_steps: int | None,
+    progress: Callable[[int, int], None],
+) -> list[EpisodeResult]:
+    from robot.envs.batch import OUTCOMES, DollyInBatch
+
+    count = len(episodes)
+    batch = DollyInBatch(count, task=task, max_steps=max_steps)
+    for index, (start, seed) in enumerate(episodes):
+        batch.reset_one(index, seed=seed, start=start)
+    observations = batch.observations().copy()
+    framing_log = [_framing_columns(batch)]
+    action_log: list[np.ndarray] = []
+    reward_log: list[np.ndarray] = []
+    term_log: list[np.ndarray] = []
+    lengths = np.zeros(count, dtype=np.int64)
+    outcomes: list[str | None] = [None] * count
+    running = np.ones(count, dtype=bool)
+    state: Any = None
+    episode_start = np.ones(count, dtype=bool)
+    while running.any():
+        actions, state = policy(observations, state, episode_start)
+        episode_start = np.zeros(count, dtype=bool)
+        actions = np.asarray(actions, dtype=np.float32).reshape(count, batch.action_size)
+        actions = np.where(running[:, None], actions, np.float32(0.0))
+        step = batch.step(actions)
+        action_log.append(actions)
+        reward_log.append(step.rewards.copy())
+        term_log.append(batch.reward_terms.copy())
+        framing_log.append(_framing_columns(batch))
+        lengths += running
+        ended = running & (step.terminated | step.truncated)
+        for index in np.flatnonzero(ended):
+            outcomes[index] = OUTCOMES[int(step.outcome[index])]
+        running &= ~ended
+        observations = step.observations.copy()
+        if ended.any():
+            progress(count - int(running.sum()), count)
+    actions_all, rewards_all = np.stack(action_log), np.stack(reward_log)
+    terms_all, framings_all = np.stack(term_log), np.stack(framing_log)
+    config = batch.config
+    names = list(REWARD_FEATURES)
+    results = []
+    for index in range(count):
+        length = int(lengths[index])
+        pose = batch.start_poses[index]
+        assert pose is not None and outcomes[index] is not None
+        results.append(
+            score_arrays(
+                pose.name,
+                str(outcomes[index]),
+                actions_all[:length, index],
+                rewards_all[:length, index],
+                framings_all[: length + 1, index],
+                names,
+                terms_all[:length, index],
+                config.targets,
+                config.control_dt_s,
+            )
+        )
+    return results
+
+
+def _framing_columns(batch: Any) -> np.ndarray:
+    """(N, 4) visible, x, y, area of each robot's framing now (`Framing`'s properties)."""
+    box = batch.box
+    visible = batch.visible
+    area = 100.0 * (box[:, 2] - box[:, 0]) * (box[:, 3] - box[:, 1]) / FRAME_AREA_UNITS
+    return np.stack((visible, 0.5 * (box[:, 0] + box[:, 2]), 0.5 * (box[:, 1] + box[:, 3]), area), axis=1)
 
 
 def summarize(results: Iterable[EpisodeResult]) -> dict[str, Any]:

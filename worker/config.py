@@ -26,6 +26,9 @@ DEMO_ALGOS = frozenset({"gail", "bc"})
 """Algorithms that learn from demonstrations (and so need a dataset version)."""
 DYNAMICS = ("kinematic", "bullet")
 """As robot.config.DYNAMICS_NAMES (not imported: this module must stay light)."""
+VEC_ENVS = ("auto", "batched", "dummy", "subproc")
+MAX_BATCHED_ENVS = 1024
+MAX_SINGLE_ENVS = 64
 MAX_TIMESTEPS = 1_000_000_000
 MAX_ID = 2**31 - 1
 STRICT = ConfigDict(extra="forbid")
@@ -170,12 +173,13 @@ class TrainConfig:
     seed: Seed = 0
     dataset_version: Annotated[int, Field(ge=1, le=MAX_ID)] | None = None
     """The dataset version of the demonstrations (GAIL and BC)."""
-    n_envs: Annotated[int, Field(ge=1, le=64)] = 8
-    """Envs stepped side by side (64 at most: each is a simulator in memory, or a process)."""
-    vec_env: Annotated[str, _one_of("dummy", "subproc")] = "dummy"
-    """dummy | subproc. The kinematic env steps in ~70 us, less than a pipe round trip,
-    so envs in the learner's process are faster here (docs/training.md); subproc pays off
-    with the bullet dynamics."""
+    n_envs: Annotated[int, Field(ge=1, le=MAX_BATCHED_ENVS)] = 8
+    """Envs stepped side by side: up to 1,024 in the batched env (arrays), 64 in the
+    others (each a simulator in memory, or a process)."""
+    vec_env: Annotated[str, _one_of(*VEC_ENVS)] = "auto"
+    """auto | batched | dummy | subproc. "auto" is "batched" for the kinematic dynamics
+    (robot.envs.vec_env: N robots in one compiled step, ~20x a loop of single envs) and
+    "dummy" for bullet; "subproc" (a process per env) pays off only with bullet."""
     torch_threads: Annotated[int, Field(ge=1, le=256)] = 2
     """Both cores go to the network updates."""
     dynamics: Annotated[str, _one_of(*DYNAMICS)] = "kinematic"
@@ -200,8 +204,19 @@ class TrainConfig:
             raise ValueError("total_timesteps must be at least 1")
         if self.algo in DEMO_ALGOS and self.dataset_version is None:
             raise ValueError(f"{self.algo} learns from demonstrations: give a dataset_version")
-        if self.n_envs < 1 or self.vec_env not in ("dummy", "subproc"):
-            raise ValueError("n_envs must be at least 1 and vec_env dummy or subproc")
+        if self.n_envs < 1 or self.vec_env not in VEC_ENVS:
+            raise ValueError(f"n_envs must be at least 1 and vec_env one of {', '.join(VEC_ENVS)}")
+        if self.vec_env == "batched" and self.dynamics != "kinematic":
+            raise ValueError("the batched env has the kinematic dynamics only: use vec_env dummy or subproc")
+        if self.env_kind != "batched" and self.n_envs > MAX_SINGLE_ENVS:
+            raise ValueError(f"n_envs is at most {MAX_SINGLE_ENVS} with {self.env_kind} envs")
+
+    @property
+    def env_kind(self) -> str:
+        """The vectorised env the learners build: `vec_env` with "auto" decided."""
+        if self.vec_env != "auto":
+            return self.vec_env
+        return "batched" if self.dynamics == "kinematic" else "dummy"
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from robot.evaluation import EpisodeResult, PolicyCallable, run_episode, summarize
+from robot.evaluation import EpisodeResult, PolicyCallable, run_episode, run_episodes, summarize
 from robot.starts import CANONICAL_STARTS
 from worker.config import EvalConfig
 
@@ -44,21 +44,20 @@ def evaluate(
     dynamics: str = "kinematic",
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
-    """The evaluation metrics: overall and per start group (left, centre, right, random)."""
-    from robot.envs.dolly_in import DollyInEnv
+    """The evaluation metrics: overall and per start group (left, centre, right, random).
 
+    On the kinematic dynamics every episode runs at once on the batched env
+    (`robot.evaluation.run_episodes`, one policy for them all: 100 episodes in about a
+    second); on bullet they run one by one, each with a policy of its own."""
     config = config or EvalConfig()
-    env = DollyInEnv(task=task, dynamics=dynamics)
     plan = evaluation_plan(config)
+    if dynamics == "kinematic":
+        results = run_episodes(make_policy(), task, plan, progress=progress)
+    else:
+        results = _run_one_by_one(make_policy, task, plan, dynamics, progress)
     groups: dict[str, list[EpisodeResult]] = {}
-    try:
-        for index, (start, seed) in enumerate(plan):
-            result, _ = run_episode(env, make_policy(), seed=seed, start=start)
-            groups.setdefault(start, []).append(result)
-            if progress is not None:
-                progress(index + 1, len(plan))
-    finally:
-        env.close()
+    for (start, _), result in zip(plan, results, strict=True):
+        groups.setdefault(start, []).append(result)
     every = [r for results in groups.values() for r in results]
     metrics: dict[str, Any] = {
         "overall": _summary(every),
@@ -68,6 +67,27 @@ def evaluate(
     }
     metrics["by_start"] = {start: _summary(results) for start, results in groups.items()}
     return metrics
+
+
+def _run_one_by_one(
+    make_policy: Callable[[], PolicyCallable],
+    task: str,
+    plan: list[tuple[str, int]],
+    dynamics: str,
+    progress: Callable[[int, int], None] | None,
+) -> list[EpisodeResult]:
+    from robot.envs.dolly_in import DollyInEnv
+
+    env = DollyInEnv(task=task, dynamics=dynamics)
+    results = []
+    try:
+        for index, (start, seed) in enumerate(plan):
+            results.append(run_episode(env, make_policy(), seed=seed, start=start)[0])
+            if progress is not None:
+                progress(index + 1, len(plan))
+    finally:
+        env.close()
+    return results
 
 
 def _summary(results: list[EpisodeResult]) -> dict[str, Any]:

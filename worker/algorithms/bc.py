@@ -51,7 +51,7 @@ class BCLearner(Learner):
 
     def train(self) -> None:
         from robot.envs.dolly_in import DollyInEnv
-        from robot.evaluation import run_episode
+        from robot.evaluation import run_episodes
 
         config, ctx, settings = self.config, self.ctx, self.config.bc
         torch.manual_seed(config.seed)
@@ -74,10 +74,8 @@ class BCLearner(Learner):
             trainer.train(n_epochs=1, progress_bar=False, log_interval=10**9)
             values: dict[str, float] = {"epoch": float(epoch + 1), "bc_neglogp": self._neglogp(*probe)}
             if (epoch + 1) % QUICK_EVAL_EVERY == 0 or epoch + 1 == settings.n_epochs:
-                returns = [
-                    run_episode(env, self._act, seed=config.seed * 1000 + i)[0].episode_return
-                    for i in range(QUICK_EVAL_EPISODES)
-                ]
+                quick = [(config.start, config.seed * 1000 + i) for i in range(QUICK_EVAL_EPISODES)]
+                returns = [result.episode_return for result in run_episodes(self._act, config.task, quick)]
                 values["mean_return"] = float(np.mean(returns))
             ctx.report((epoch + 1) * samples, (epoch + 1) / settings.n_epochs, **values)
             self._checkpoint(epoch + 1)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
 from worker.config import TrainConfig
 from worker.context import CHECKPOINT_STATE, JobContext
@@ -33,10 +33,29 @@ def _env_factory(config: TrainConfig, wrap: Callable[[Any], Any] | None) -> Call
     return make
 
 
-def make_venv(config: TrainConfig, seed: int, wrap: Callable[[Any], Any] | None = None) -> VecEnv:
-    """`n_envs` training envs; `wrap` (picklable, for subproc) wraps each before its Monitor."""
-    factories = [_env_factory(config, wrap) for _ in range(config.n_envs)]
-    venv: VecEnv = SubprocVecEnv(factories) if config.vec_env == "subproc" else DummyVecEnv(factories)
+def make_venv(config: TrainConfig, seed: int, shot_ends: str = "terminate") -> VecEnv:
+    """`n_envs` training envs of `config.env_kind`, each episode's handcrafted return
+    recorded (the learning curve of every algorithm, GAIL included, which never trains
+    on it). `shot_ends` is how an episode's end reaches the learner: "terminate" (as the
+    env says), "truncate" (every end) or "truncate_success" (worker.algorithms.horizon)."""
+    from worker.algorithms.horizon import ShotEndIsTruncationVec, TruncationWrapping
+
+    if shot_ends not in ("terminate", "truncate", "truncate_success"):
+        raise ValueError(f"unknown shot_ends {shot_ends!r}")
+    as_truncation = shot_ends != "terminate"
+    failures_too = shot_ends == "truncate"
+    venv: VecEnv
+    if config.env_kind == "batched":
+        from robot.envs.vec_env import BatchedDollyInVecEnv
+
+        venv = BatchedDollyInVecEnv(config.n_envs, task=config.task, start=config.start, info="minimal")
+        venv = VecMonitor(venv, info_keywords=("is_success",))
+        if as_truncation:
+            venv = ShotEndIsTruncationVec(venv, failures_too)
+    else:
+        wrap = TruncationWrapping(failures_too) if as_truncation else None
+        factories = [_env_factory(config, wrap) for _ in range(config.n_envs)]
+        venv = SubprocVecEnv(factories) if config.env_kind == "subproc" else DummyVecEnv(factories)
     venv.seed(seed)
     return venv
 

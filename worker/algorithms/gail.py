@@ -23,7 +23,6 @@ from stable_baselines3.common.policies import BasePolicy
 from worker.algorithms.base import Learner
 from worker.algorithms.bc import make_bc
 from worker.algorithms.common import ProgressCallback, make_venv, read_state
-from worker.algorithms.horizon import TruncationWrapping
 from worker.algorithms.ppo import make_ppo
 
 DISC_STATS = ("disc_loss", "disc_acc", "disc_acc_expert", "disc_acc_gen", "disc_entropy")
@@ -100,8 +99,7 @@ class GAILLearner(Learner):
         torch.manual_seed(config.seed)
         # A completed shot is a truncation for the generator (worker.algorithms.horizon):
         # otherwise GAIL's positive reward pays it to never finish the shot.
-        wrap = None if settings.episode_ends == "terminate" else TruncationWrapping(settings.episode_ends == "truncate")
-        venv = make_venv(config, config.seed, wrap=wrap)
+        venv = make_venv(config, config.seed, shot_ends=settings.episode_ends)
         state = read_state(ctx.checkpoint_dir)
         if state:
             self.gen_algo = PPO.load(str(ctx.checkpoint_dir / "generator.zip"), env=venv, device="cpu")

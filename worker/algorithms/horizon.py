@@ -29,6 +29,9 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 
 class ShotEndIsTruncation(gym.Wrapper):
@@ -53,3 +56,24 @@ class TruncationWrapping:
 
     def __call__(self, env: gym.Env) -> ShotEndIsTruncation:
         return ShotEndIsTruncation(env, self.failures_too)
+
+
+class ShotEndIsTruncationVec(VecEnvWrapper):
+    """`ShotEndIsTruncation` for a vectorised env that steps its envs itself (the batched
+    env): SB3's VecEnv reports an end as `done`, and a truncation as `done` with
+    `infos[i]["TimeLimit.truncated"]`, so that flag is what changes."""
+
+    def __init__(self, venv: VecEnv, failures_too: bool = True) -> None:
+        super().__init__(venv)
+        self.failures_too = failures_too
+
+    def reset(self) -> VecEnvObs:
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for index in np.flatnonzero(dones):
+            info = infos[index]
+            if not info.get("TimeLimit.truncated") and (self.failures_too or info.get("outcome") == "success"):
+                info["TimeLimit.truncated"] = True
+        return obs, rewards, dones, infos
