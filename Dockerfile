@@ -58,7 +58,10 @@ ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     DOLLY_HOST=0.0.0.0 \
     DOLLY_DATA_DIR=/data \
-    DOLLY_FRONTEND_DIR=/opt/dolly/frontend/dist
+    DOLLY_FRONTEND_DIR=/opt/dolly/frontend/dist \
+    NUMBA_CACHE_DIR=/home/dolly/.cache/numba
+# The batched env's compiled step (numba) is cached where the user can write: the
+# packages under /opt/venv are read-only to it.
 # DOLLY_HOST is 0.0.0.0 so that the published ports reach the server; the studio then
 # refuses to start until DOLLY_SECRET_KEY is set to a secret of your own.
 USER dolly

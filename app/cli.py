@@ -168,9 +168,23 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     teleop.set_defaults(handler=_run_bench_teleop)
     train = targets.add_parser("train", help="PPO and GAIL frames/s on DollyIn-Base-v0 vs PPO on Pendulum-v1")
     train.add_argument("--steps", type=_positive_int, default=100_000, help="steps per measured run")
-    train.add_argument("--td3-steps", type=int, default=0, help="also measure TD3 on this many steps (0: skip)")
+    train.add_argument(
+        "--n-envs", type=_int_list, default=(8, 32, 64), help="envs per learner to measure, e.g. 8,32,64"
+    )
+    train.add_argument(
+        "--no-eval-baseline",
+        action="store_true",
+        help="skip the one-by-one evaluation that the batched one is timed against",
+    )
+    train.add_argument("--learn-steps", type=int, default=0, help="also train GAIL (Base) this long and evaluate it")
+    train.add_argument("--learn-n-envs", type=_int_list, default=(64,), help="envs of those GAIL runs, e.g. 8,64")
     train.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     train.set_defaults(handler=_run_bench_train)
+    td3 = targets.add_parser("td3", help="TD3's update ratio against wall-clock time (Base task)")
+    td3.add_argument("--minutes", type=float, default=3.0, help="training time per update ratio")
+    td3.add_argument("--ratios", type=_float_list, default=(1.0, 0.5, 0.25, 0.125), help="updates per env step")
+    td3.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
+    td3.set_defaults(handler=_run_bench_td3)
     agent = targets.add_parser("agent", help="ONNX inference latency and control-loop jitter on the twin")
     agent.add_argument("--policy", type=Path, help="a policy folder (policy.onnx, contract.json); default: a new one")
     agent.add_argument("--seconds", type=float, default=20.0, help="real-time twin runs for this long")
@@ -206,8 +220,22 @@ def _run_bench_teleop(args: argparse.Namespace) -> int:
 def _run_bench_train(args: argparse.Namespace) -> int:
     from worker.bench import bench_train, format_train_report
 
-    report = bench_train(steps=args.steps, td3_steps=args.td3_steps)
+    report = bench_train(
+        steps=args.steps,
+        n_envs=args.n_envs,
+        eval_one_by_one=not args.no_eval_baseline,
+        learn_steps=args.learn_steps,
+        learn_n_envs=args.learn_n_envs,
+    )
     print(format_train_report(report) if args.table else json.dumps(report, indent=2))
+    return 0
+
+
+def _run_bench_td3(args: argparse.Namespace) -> int:
+    from worker.bench import bench_td3, format_td3_report
+
+    report = bench_td3(minutes=args.minutes, ratios=args.ratios)
+    print(format_td3_report(report) if args.table else json.dumps(report, indent=2))
     return 0
 
 
@@ -668,6 +696,26 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
     return value
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    """Comma-separated positive integers ("8,32,64")."""
+    try:
+        values = tuple(_positive_int(part) for part in text.split(","))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from error
+    return values
+
+
+def _float_list(text: str) -> tuple[float, ...]:
+    """Comma-separated positive numbers ("1,0.5,0.25")."""
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from error
+    if not all(0 < value < float("inf") for value in values):
+        raise argparse.ArgumentTypeError(f"every number must be positive and finite, got {text!r}")
+    return values
 
 
 def _add_agent(commands: argparse._SubParsersAction) -> None:

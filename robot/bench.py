@@ -23,6 +23,9 @@ from robot.framing import SENSOR_NAMES
 
 GOALS_STEPS_PER_S = {("kinematic", "analytic"): 10_000, ("bullet", "analytic"): 2_000}
 RENDER_SIZES = ((120, 80), (320, 240))
+BATCH_SIZES = (8, 64, 256)
+BATCHED_GOAL_RATIO = {64: 20.0}
+"""The batched env at 64 robots against one single env (issue 13)."""
 
 
 def _pin_to_one_core() -> int | None:
@@ -110,6 +113,7 @@ def bench_env(task: str = "base", seconds: float = 2.0, seed: int = 0) -> dict[s
                     "goal_met": None if goal is None else rate >= goal,
                 }
             )
+    report["batched"] = bench_batched(task, seconds, seed)
     env = gym.make(ENV_IDS[task])
     env.reset(seed=seed)
     unwrapped = env.unwrapped
@@ -134,6 +138,48 @@ def bench_env(task: str = "base", seconds: float = 2.0, seed: int = 0) -> dict[s
     return report
 
 
+def bench_batched(task: str, seconds: float, seed: int) -> list[dict[str, Any]]:
+    """Env steps per second of the batched env (robot.envs.vec_env) at each of BATCH_SIZES
+    robots, through its VecEnv face (auto-resets and infos included), next to the single
+    env (kinematic, analytic, minimal infos) measured right before it."""
+    from robot.envs.vec_env import BatchedDollyInVecEnv
+
+    rows = []
+    for size in BATCH_SIZES:
+        single = DollyInEnv(task=task, info="minimal")
+        single_rate = _rate(_env_stepper(single, seed), 2000, seconds / 2)
+        venv = BatchedDollyInVecEnv(size, task=task)
+        venv.seed(seed)
+        venv.reset()
+        shape = venv.action_space.shape or ()
+        actions = np.random.default_rng(seed).uniform(-1, 1, size=(64, size, *shape)).astype(np.float32)
+        step = _batch_stepper(venv, actions)
+        rate = _rate(step, 200, seconds) * size
+        goal = BATCHED_GOAL_RATIO.get(size)
+        rows.append(
+            {
+                "envs": size,
+                "steps_per_s": round(rate, 1),
+                "single_env_steps_per_s": round(single_rate, 1),
+                "ratio_to_single_env": round(rate / single_rate, 2),
+                "goal_ratio": goal,
+                "goal_met": None if goal is None else rate / single_rate >= goal,
+            }
+        )
+    return rows
+
+
+def _batch_stepper(venv: Any, actions: np.ndarray) -> Callable[[], None]:
+    index = 0
+
+    def step() -> None:
+        nonlocal index
+        venv.step(actions[index % len(actions)])
+        index += 1
+
+    return step
+
+
 def format_report(report: dict[str, Any]) -> str:
     lines = [f"env steps per second ({report['task']} task, one core)"]
     lines.append(f"{'dynamics':<10} {'sensor':<13} {'steps/s':>9} {'Pendulum':>9} {'ratio':>7}  goal")
@@ -146,6 +192,15 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(
             f"{row['dynamics']:<10} {row['sensor']:<13} {row['steps_per_s']:>9.0f} "
             f"{row['pendulum_steps_per_s']:>9.0f} {row['ratio_to_pendulum']:>7.3f}  {goal}"
+        )
+    lines.append("batched env (kinematic, analytic; steps of all its envs per second)")
+    lines.append(f"{'envs':>6} {'steps/s':>11} {'single env':>11} {'ratio':>7}  goal")
+    for row in report.get("batched", []):
+        met = "met" if row["goal_met"] else "NOT met"
+        goal = "" if row["goal_ratio"] is None else f">= {row['goal_ratio']}x: {met}"
+        lines.append(
+            f"{row['envs']:>6} {row['steps_per_s']:>11.0f} {row['single_env_steps_per_s']:>11.0f} "
+            f"{row['ratio_to_single_env']:>6.1f}x  {goal}"
         )
     lines.append("rendering (camera view with overlay)")
     for row in report["render"]:

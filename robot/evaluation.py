@@ -219,8 +219,8 @@ def _run_batch(
         framing_log.append(_framing_columns(batch))
         lengths += running
         ended = running & (step.terminated | step.truncated)
-        for index in np.flatnonzero(ended):
-            outcomes[index] = OUTCOMES[int(step.outcome[index])]
+        for row in np.flatnonzero(ended).tolist():
+            outcomes[row] = OUTCOMES[int(step.outcome[row])]
         running &= ~ended
         observations = step.observations.copy()
         if ended.any():

@@ -73,6 +73,8 @@ def test_bench_env_prints_every_figure_next_to_pendulum():
     for row in report["env_steps"] + report["render"]:
         assert row["pendulum_steps_per_s"] > 0
     assert {(row["width"], row["height"]) for row in report["render"]} == {(120, 80), (320, 240)}
+    assert [row["envs"] for row in report["batched"]] == [8, 64, 256]
+    assert all(row["steps_per_s"] > 0 and row["single_env_steps_per_s"] > 0 for row in report["batched"])
 
 
 def test_tune_reward_reports_its_choice():

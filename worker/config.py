@@ -180,8 +180,10 @@ class TrainConfig:
     """auto | batched | dummy | subproc. "auto" is "batched" for the kinematic dynamics
     (robot.envs.vec_env: N robots in one compiled step, ~20x a loop of single envs) and
     "dummy" for bullet; "subproc" (a process per env) pays off only with bullet."""
-    torch_threads: Annotated[int, Field(ge=1, le=256)] = 2
-    """Both cores go to the network updates."""
+    torch_threads: Annotated[int, Field(ge=1, le=256)] = 1
+    """Threads of the network updates. One: these 64 x 64 networks on minibatches of 64
+    train faster on one thread than on two (docs/benchmarks.md), and two workers then
+    share two cores without contention."""
     dynamics: Annotated[str, _one_of(*DYNAMICS)] = "kinematic"
     start: Annotated[str, Field(min_length=1, max_length=16), AfterValidator(_start_spec)] = "random"
     """Start spec of the training envs (robot.starts)."""

@@ -101,7 +101,7 @@ class BatchedDollyInVecEnv(VecEnv):
         self._actions: np.ndarray | None = None
         self._observations: np.ndarray | None = None
         super().__init__(num_envs, self.batch.observation_space, self.batch.action_space)
-        self.metadata = {"render_modes": [], "render_fps": 30}
+        self.metadata = {"render_modes": []}  # a batch renders nothing
 
     # -- VecEnv API -------------------------------------------------------------------
     def reset(self) -> VecEnvObs:

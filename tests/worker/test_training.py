@@ -92,3 +92,40 @@ def test_bc_from_expert_demos_beats_a_random_policy_by_a_clear_margin(demo_libra
     # Measured (docs/training.md): BC 12.3 to 14.4 with every shot complete, random about -76 and none.
     assert learned["mean_return"] > random["mean_return"] + 40
     assert learned["success_rate"] >= 0.7 > random["success_rate"]
+
+
+def test_gails_demo_batches_cover_every_transition_once_per_pass():
+    from imitation.data import rollout
+    from imitation.data.types import Trajectory
+
+    from robot.expert import ScriptedExpert
+    from worker.algorithms.gail import ShuffledDemoBatches
+
+    env = DollyInEnv(task="base", start="P3")
+    expert, trajectories = ScriptedExpert("base", "none"), []
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        observations, actions = [obs], []
+        expert.reset()
+        while True:
+            action = expert.act(obs)
+            obs, _, terminated, truncated, _ = env.step(action)
+            observations.append(obs)
+            actions.append(action)
+            if terminated or truncated:
+                break
+        trajectories.append(Trajectory(np.array(observations), np.array(actions), None, terminal=True))
+    transitions = rollout.flatten_trajectories(trajectories)
+    batches = ShuffledDemoBatches(trajectories, batch_size=100, seed=0)
+    first, second = list(batches), list(batches)
+    assert len(first) == len(transitions) // 100 and all(len(batch["obs"]) == 100 for batch in first)
+    seen = np.concatenate([batch["obs"] for batch in first])
+    assert len(np.unique(seen, axis=0)) == len(seen)  # no transition twice in a pass
+    assert not np.array_equal(first[0]["obs"], second[0]["obs"])  # a new order each pass
+    for batch in first[:2]:  # each row is one transition: its action and next observation belong to it
+        for obs, act, next_obs in zip(batch["obs"], batch["acts"], batch["next_obs"], strict=True):
+            row = np.flatnonzero((transitions.obs == obs).all(axis=1))[0]
+            np.testing.assert_array_equal(transitions.acts[row], act)
+            np.testing.assert_array_equal(transitions.next_obs[row], next_obs)
+    with pytest.raises(ValueError, match="fewer than a batch"):
+        ShuffledDemoBatches(trajectories, batch_size=10**6, seed=0)

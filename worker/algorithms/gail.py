@@ -8,11 +8,15 @@ but it never reaches the learner.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from imitation.algorithms.adversarial.gail import GAIL
+from imitation.data import rollout
+from imitation.data.types import TransitionMapping
 from imitation.rewards.reward_nets import BasicRewardNet, RewardNet
 from imitation.util import logger as imitation_logger
 from imitation.util.networks import RunningNorm
@@ -90,6 +94,40 @@ class DiscriminatorLogit(RewardNet):
         return logits.numpy().reshape(-1)
 
 
+class ShuffledDemoBatches:
+    """The demos' transitions in shuffled batches of `batch_size`, one pass per iteration
+    (what imitation's torch DataLoader gives, with drop_last), sliced from arrays.
+
+    imitation collates a DataLoader batch transition by transition (a dict per sample):
+    8 ms a batch of 512, a tenth of GAIL's time once the env costs next to nothing.
+    """
+
+    def __init__(self, demonstrations: list[Any], batch_size: int, seed: int) -> None:
+        transitions = rollout.flatten_trajectories(demonstrations)
+        if len(transitions) < batch_size:
+            raise ValueError(f"the demos have {len(transitions)} transitions, fewer than a batch of {batch_size}")
+        self.arrays = {
+            "obs": np.asarray(transitions.obs, dtype=np.float32),
+            "acts": np.asarray(transitions.acts, dtype=np.float32),
+            "next_obs": np.asarray(transitions.next_obs, dtype=np.float32),
+            "dones": np.asarray(transitions.dones, dtype=bool),
+        }
+        self.batch_size = batch_size
+        self.rng = np.random.default_rng(seed)
+
+    def __iter__(self) -> Iterator[TransitionMapping]:
+        order = self.rng.permutation(len(self.arrays["obs"]))
+        for first in range(0, len(order) - self.batch_size + 1, self.batch_size):
+            pick = order[first : first + self.batch_size]
+            arrays = self.arrays
+            yield TransitionMapping(
+                obs=arrays["obs"][pick],
+                acts=arrays["acts"][pick],
+                next_obs=arrays["next_obs"][pick],
+                dones=arrays["dones"][pick],
+            )
+
+
 class GAILLearner(Learner):
     algo = "gail"
     gen_algo: PPO
@@ -120,14 +158,14 @@ class GAILLearner(Learner):
             self.reward_net.load_state_dict(torch.load(ctx.checkpoint_dir / "reward_net.pt", weights_only=True))
         trainer_class = LogitRewardGAIL if settings.generator_reward == "logit" else GAIL
         trainer = trainer_class(
-            demonstrations=self.demonstrations,
+            demonstrations=ShuffledDemoBatches(self.demonstrations, settings.demo_batch_size, config.seed),
             demo_batch_size=settings.demo_batch_size,
             gen_replay_buffer_capacity=settings.gen_replay_buffer_capacity,
             n_disc_updates_per_round=settings.n_disc_updates_per_round,
             venv=venv,
             gen_algo=self.gen_algo,
             reward_net=self.reward_net,
-            disc_opt_kwargs={"lr": settings.disc_learning_rate},
+            disc_opt_kwargs={"lr": settings.disc_learning_rate, "fused": True},
             allow_variable_horizon=True,  # shots end when the framing is reached (or lost)
             custom_logger=imitation_logger.configure(str(ctx.workdir / "imitation"), format_strs=[]),
         )
