@@ -17,14 +17,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+from worker.config import ROLLOUT_TRANSITIONS
+
 GOALS = {
     "ppo_vs_pendulum_ppo": 1.0,
     "gail_vs_pendulum_ppo": 0.8,
     "gail_1m_steps_minutes": 3.0,
     "eval_100_episodes_s": 5.0,
 }
-ROLLOUT = 2048
-"""Transitions per PPO update (the paper's setting with 8 envs of 256 steps)."""
 
 
 def _pendulum_ppo(steps: int, seed: int, n_envs: int) -> float:
@@ -43,7 +43,7 @@ def _pendulum_ppo(steps: int, seed: int, n_envs: int) -> float:
 
 
 def _config(algo: str, task: str, steps: int, seed: int, n_envs: int, demos: bool, **overrides: Any) -> Any:
-    from worker.config import PPOConfig, TrainConfig
+    from worker.config import TrainConfig
 
     return TrainConfig(
         algo=algo,
@@ -53,7 +53,6 @@ def _config(algo: str, task: str, steps: int, seed: int, n_envs: int, demos: boo
         dataset_version=1 if demos else None,
         checkpoint_every=10**12,
         n_envs=n_envs,
-        ppo=PPOConfig(n_steps=max(1, ROLLOUT // n_envs)),
         **overrides,
     )
 
@@ -203,7 +202,7 @@ def bench_train(
     from worker.config import TrainConfig
 
     torch.set_num_threads(TrainConfig(algo="ppo", task="base").torch_threads)
-    report: dict[str, Any] = {"steps_per_run": steps, "rollout": ROLLOUT, "goals": GOALS, "rows": []}
+    report: dict[str, Any] = {"steps_per_run": steps, "rollout": ROLLOUT_TRANSITIONS, "goals": GOALS, "rows": []}
     with tempfile.TemporaryDirectory(prefix="dolly-bench-train-") as folder:
         root = Path(folder)
         studio = Studio(Settings(data_dir=root / "data"))
@@ -214,7 +213,7 @@ def bench_train(
         studio.close()
         trained: Any = None
         for count in n_envs:
-            row: dict[str, Any] = {"n_envs": count, "n_steps": max(1, ROLLOUT // count)}
+            row: dict[str, Any] = {"n_envs": count, "n_steps": max(1, ROLLOUT_TRANSITIONS // count)}
             row["pendulum_ppo_fps"] = round(_pendulum_ppo(steps, seed, count), 1)
             fps, trained = _train(_config("ppo", "base", steps, seed, count, demos=False), None, root / f"ppo{count}")
             row["ppo_base_fps"] = round(fps, 1)

@@ -29,6 +29,8 @@ DYNAMICS = ("kinematic", "bullet")
 VEC_ENVS = ("auto", "batched", "dummy", "subproc")
 MAX_BATCHED_ENVS = 1024
 MAX_SINGLE_ENVS = 64
+ROLLOUT_TRANSITIONS = 2048
+"""Transitions per PPO update when `ppo.n_steps` is None (the paper's 8 envs x 256)."""
 MAX_TIMESTEPS = 1_000_000_000
 MAX_ID = 2**31 - 1
 STRICT = ConfigDict(extra="forbid")
@@ -72,8 +74,9 @@ class PPOConfig:
 
     learning_rate: LearningRate = 1e-4
     """The paper's (for GAIL; the PPO baseline uses the same, as the paper compares them)."""
-    n_steps: Count = 256
-    """Steps per env per rollout: 256 x 8 envs = 2048 transitions per update."""
+    n_steps: Count | None = None
+    """Steps per env per rollout. None: a rollout of 2,048 transitions per update whatever
+    the envs (2048 / n_envs steps each: 256 on the default 8 envs, 32 on 64)."""
     batch_size: Count = 64
     """The paper's minibatch size."""
     n_epochs: Count = 5
@@ -175,7 +178,9 @@ class TrainConfig:
     """The dataset version of the demonstrations (GAIL and BC)."""
     n_envs: Annotated[int, Field(ge=1, le=MAX_BATCHED_ENVS)] = 8
     """Envs stepped side by side: up to 1,024 in the batched env (arrays), 64 in the
-    others (each a simulator in memory, or a process)."""
+    others (each a simulator in memory, or a process). 8, the paper's setting, keeps the
+    rollouts of 256 steps per env that PPO learns Full control with; 64 runs GAIL on Base
+    1.4x faster at the same results (docs/benchmarks.md)."""
     vec_env: Annotated[str, _one_of(*VEC_ENVS)] = "auto"
     """auto | batched | dummy | subproc. "auto" is "batched" for the kinematic dynamics
     (robot.envs.vec_env: N robots in one compiled step, ~20x a loop of single envs) and

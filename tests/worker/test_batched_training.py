@@ -25,6 +25,12 @@ def test_the_learners_build_the_batched_env_for_the_kinematic_dynamics():
     assert isinstance(venv, VecMonitor) and isinstance(venv.venv, BatchedDollyInVecEnv)
     assert venv.num_envs == 6 and venv.observation_space.shape == (12,)
     assert TrainConfig(algo="ppo", task="base", dynamics="bullet").env_kind == "dummy"
+    from worker.algorithms.ppo import make_ppo
+
+    # A rollout is 2,048 transitions however many envs share it.
+    for count, steps in ((8, 256), (64, 32)):
+        wide = TrainConfig(algo="ppo", task="base", n_envs=count)
+        assert make_ppo(make_venv(wide, seed=0), wide.ppo, seed=0).n_steps == steps
     assert isinstance(make_venv(TrainConfig(algo="ppo", task="base", vec_env="dummy", n_envs=2), seed=0), DummyVecEnv)
 
 

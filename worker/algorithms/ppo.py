@@ -6,7 +6,12 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
 from worker.algorithms.base import SB3Learner
-from worker.config import PPOConfig
+from worker.config import ROLLOUT_TRANSITIONS, PPOConfig
+
+
+def rollout_steps(ppo: PPOConfig, num_envs: int) -> int:
+    """Steps per env per rollout: `ppo.n_steps`, or a share of ROLLOUT_TRANSITIONS."""
+    return ppo.n_steps if ppo.n_steps is not None else max(1, ROLLOUT_TRANSITIONS // num_envs)
 
 
 def make_ppo(venv: VecEnv, ppo: PPOConfig, seed: int) -> PPO:
@@ -14,7 +19,7 @@ def make_ppo(venv: VecEnv, ppo: PPOConfig, seed: int) -> PPO:
         "MlpPolicy",
         venv,
         learning_rate=ppo.learning_rate,
-        n_steps=ppo.n_steps,
+        n_steps=rollout_steps(ppo, venv.num_envs),
         batch_size=ppo.batch_size,
         n_epochs=ppo.n_epochs,
         gamma=ppo.gamma,
