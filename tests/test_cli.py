@@ -129,3 +129,33 @@ def test_bench_teleop_reports_fps_and_latency_next_to_the_socket_round_trip():
     report = json.loads(result.stdout)
     assert report["frames"] > 20 and report["fps"] > 0
     assert report["latency_ms"]["samples"] > 20 and report["baseline_round_trip_ms"]["samples"] >= 1
+
+
+@pytest.mark.slow
+def test_bench_train_reports_each_learner_next_to_pendulum_and_the_evaluation_time():
+    result = dolly("bench", "train", "--steps", "4096", "--n-envs", "8,16", "--no-eval-baseline")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert [(row["n_envs"], row["n_steps"]) for row in report["rows"]] == [(8, 256), (16, 128)]
+    for row in report["rows"]:
+        for name in ("pendulum_ppo_fps", "ppo_base_fps", "gail_base_fps", "gail_full_fps"):
+            assert row[name] > 0, name
+        assert row["ppo_vs_pendulum_ppo"] == pytest.approx(row["ppo_base_fps"] / row["pendulum_ppo_fps"], abs=1e-3)
+    assert report["evaluation"]["eval_100_episodes_s"] > 0
+    assert set(report["goals_met"]) == {
+        "ppo_vs_pendulum_ppo",
+        "gail_vs_pendulum_ppo",
+        "gail_1m_steps_minutes",
+        "eval_100_episodes_s",
+    }
+
+
+def test_bench_td3_trains_each_update_ratio_for_the_same_time():
+    result = dolly("bench", "td3", "--minutes", "0.03", "--ratios", "1,0.25")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert [row["updates_per_env_step"] for row in report["rows"]] == [1.0, 0.25]
+    assert all(row["env_steps"] > 0 and 0.0 <= row["success_rate"] <= 1.0 for row in report["rows"])
+    assert report["best_updates_per_env_step"] in (1.0, 0.25)
+    refused = dolly("bench", "td3", "--ratios", "1,nan")
+    assert refused.returncode == 2 and "positive and finite" in refused.stderr
