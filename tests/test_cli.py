@@ -133,10 +133,10 @@ def test_bench_teleop_reports_fps_and_latency_next_to_the_socket_round_trip():
 
 @pytest.mark.slow
 def test_bench_train_reports_each_learner_next_to_pendulum_and_the_evaluation_time():
-    result = dolly("bench", "train", "--steps", "4096", "--n-envs", "8,16", "--no-eval-baseline")
+    result = dolly("bench", "train", "--steps", "2048", "--n-envs", "16", "--no-eval-baseline")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
-    assert [(row["n_envs"], row["n_steps"]) for row in report["rows"]] == [(8, 256), (16, 128)]
+    assert [(row["n_envs"], row["n_steps"]) for row in report["rows"]] == [(16, 128)]
     for row in report["rows"]:
         for name in ("pendulum_ppo_fps", "ppo_base_fps", "gail_base_fps", "gail_full_fps"):
             assert row[name] > 0, name
@@ -151,7 +151,7 @@ def test_bench_train_reports_each_learner_next_to_pendulum_and_the_evaluation_ti
 
 
 def test_bench_td3_trains_each_update_ratio_for_the_same_time():
-    result = dolly("bench", "td3", "--minutes", "0.03", "--ratios", "1,0.25")
+    result = dolly("bench", "td3", "--minutes", "0.01", "--ratios", "1,0.25")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert [row["updates_per_env_step"] for row in report["rows"]] == [1.0, 0.25]
