@@ -124,7 +124,7 @@ def _sim_table(summary: dict[str, Any], results: Sequence[Any]) -> str:
     rows = [
         header,
         "",
-        f"{'start':<7} {'episodes':>8} {'success':>8} {'return':>14} {'area err':>9} "
+        f"{'start':<7} {'episodes':>8} {'framed':>7} {'success':>8} {'return':>14} {'area err':>9} "
         f"{'x err':>7} {'y err':>7} {'length':>7}",
     ]
     by_start: dict[str, list[Any]] = {}
@@ -136,7 +136,7 @@ def _sim_table(summary: dict[str, Any], results: Sequence[Any]) -> str:
     for name, group in groups:
         s = summarize(group)
         rows.append(
-            f"{name:<7} {s['episodes']:>8} {s['success_rate']:>8.0%} "
+            f"{name:<7} {s['episodes']:>8} {s['framed_rate']:>7.0%} {s['success_rate']:>8.0%} "
             f"{s['mean_return']:>7.2f} +-{s['std_return']:>5.2f} {s['mean_final_area_error']:>9.2f} "
             f"{s['mean_final_x_error']:>7.2f} {s['mean_final_y_error']:>7.2f} {s['mean_length']:>7.0f}"
         )

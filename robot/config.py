@@ -119,6 +119,11 @@ class FramingTargets:
     area_pct: float = 10.0
     x: float = 60.0
     y: float = 40.0
+    framed_x_tolerance: float = 12.0
+    """A completed shot is *framed* when it ends with the subject's centre within this of
+    `x` (10% of the frame's width)..."""
+    framed_y_tolerance: float = 8.0
+    """... and within this of `y` (10% of its height): docs/task.md, "Framed shots"."""
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from robot.config import FramingTargets
+from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS, FramingTargets
 from robot.envs.dolly_in import DollyInEnv
 from robot.framing import FRAME_AREA_UNITS
 from robot.metrics import mean_squared_jerk
@@ -45,6 +45,12 @@ class EpisodeResult:
     """Mean squared jerk of the normalised actions (per second cubed), averaged over action fields."""
     reward_terms: dict[str, float] = field(default_factory=dict)
     """Each reward term summed over the episode."""
+    framed: bool = False
+    """Completed (`success`) with the subject's centre within the framing tolerances of
+    the targets at the end (`FramingTargets.framed_x_tolerance`, `framed_y_tolerance`)."""
+    final_second_framing_error: float = 0.0
+    """Mean distance (frame units) of the subject's centre from the target over the last
+    second's steps; a step with the subject unseen counts as the frame's half-diagonal."""
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -95,10 +101,16 @@ def score_arrays(
     seen = np.flatnonzero(framings[:, 0] > 0.5)
     _, x, y, area = (float(v) for v in framings[seen[-1] if seen.size else -1])
     totals = terms.sum(axis=0) if len(terms) else np.zeros(len(term_names))
+    success = outcome == "success"
+    framed = (
+        success
+        and abs(x - targets.x) <= targets.framed_x_tolerance
+        and abs(y - targets.y) <= targets.framed_y_tolerance
+    )
     return EpisodeResult(
         start=start,
         outcome=outcome,
-        success=outcome == "success",
+        success=success,
         episode_return=float(np.sum(rewards)),
         length=len(rewards),
         final_area=area,
@@ -109,7 +121,20 @@ def score_arrays(
         y_error=abs(y - targets.y),
         jerk=mean_squared_jerk(actions, dt_s),
         reward_terms={name: float(total) for name, total in zip(term_names, totals, strict=True)},
+        framed=framed,
+        final_second_framing_error=final_second_framing_error(framings, targets, dt_s),
     )
+
+
+def final_second_framing_error(framings: np.ndarray, targets: FramingTargets, dt_s: float) -> float:
+    """Mean distance of the subject's centre from the target over the last second of
+    steps ((T + 1, 4) framings from the reset on: visible, x, y, area), in frame units;
+    unseen steps count as the frame's half-diagonal, the farthest a seen subject can be."""
+    steps = framings[1:] if len(framings) > 1 else framings
+    last = steps[-max(1, round(1.0 / dt_s)) :]
+    distance = np.hypot(last[:, 1] - targets.x, last[:, 2] - targets.y)
+    unseen = float(np.hypot(FRAME_WIDTH_UNITS / 2, FRAME_HEIGHT_UNITS / 2))
+    return float(np.mean(np.where(last[:, 0] > 0.5, distance, unseen)))
 
 
 def run_episode(
@@ -274,6 +299,7 @@ def summarize(results: Iterable[EpisodeResult]) -> dict[str, Any]:
         outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
     summary: dict[str, Any] = {
         "episodes": len(results),
+        "framed_rate": float(np.mean([r.framed for r in results])),
         "success_rate": float(np.mean([r.success for r in results])),
         "mean_return": mean_return,
         "std_return": std_return,
@@ -286,5 +312,6 @@ def summarize(results: Iterable[EpisodeResult]) -> dict[str, Any]:
         summary[f"std_final_{metric}_error"] = std
     summary["mean_length"] = stats("length")[0]
     summary["mean_jerk"] = stats("jerk")[0]
+    summary["mean_final_second_framing_error"] = stats("final_second_framing_error")[0]
     summary["outcomes"] = outcomes
     return summary

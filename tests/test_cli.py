@@ -33,6 +33,8 @@ def test_sim_json_reports_the_papers_metrics():
         assert isinstance(summary[key], float), key
     assert summary["episodes"] == 3
     assert summary["success_rate"] == 1.0
+    assert summary["framed_rate"] == 1.0  # the expert ends its shots centred
+    assert 0.0 <= summary["mean_final_second_framing_error"] < 5.0
     assert summary["mean_final_area_error"] < 0.5
 
 

@@ -218,6 +218,10 @@ def _row(name: str, overalls: list[dict[str, Any]], seeds: int) -> dict[str, Any
         "return_mean": float(np.mean(returns)),
         "return_std": float(np.std(returns)),
         "success_rate": float(np.mean([o["success_rate"] for o in overalls])),
+        # Evaluations stored before the framed metric (docs/task.md) have none.
+        "framed_rate": (
+            float(np.mean([o["framed_rate"] for o in overalls])) if all("framed_rate" in o for o in overalls) else None
+        ),
     }
     for metric in ("area", "x", "y"):
         row[f"{metric}_error"] = float(np.mean([o[f"mean_final_{metric}_error"] for o in overalls]))
@@ -296,12 +300,14 @@ def markdown_report(
         f"(20 each from left, centre, right, the rest random).  ",
         f"Wall time: {wall_s / 60:.1f} min.",
         "",
-        "| method | return (mean +- std) | success | area error | x error | y error | seeds x episodes |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| method | return (mean +- std) | framed | completed | area error | x error | y error | seeds x episodes |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in rows:
+        framed = "-" if row["framed_rate"] is None else f"{row['framed_rate']:.0%}"
         lines.append(
-            f"| {row['method']} | {row['return_mean']:.2f} +- {row['return_std']:.2f} | {row['success_rate']:.0%} | "
+            f"| {row['method']} | {row['return_mean']:.2f} +- {row['return_std']:.2f} | {framed} | "
+            f"{row['success_rate']:.0%} | "
             f"{row['area_error']:.2f} | {row['x_error']:.2f} | {row['y_error']:.2f} | {row['seeds']} x "
             f"{row['episodes'] // max(1, row['seeds'])} |"
         )

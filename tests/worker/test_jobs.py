@@ -163,6 +163,9 @@ def test_an_experiment_job_runs_its_runs_and_writes_the_report(api, start_worker
     report = done["artifacts"]["report"]
     text = Path(report).read_text()
     assert "PPO (handcrafted reward)" in text and "Expert (scripted, steady operator)" in text
+    assert "| framed | completed |" in text  # the framed rate is the headline, completion beside it
+    expert_row = next(line for line in text.splitlines() if line.startswith("| Expert"))
+    assert expert_row.split(" | ")[2] == "100%"  # the expert frames every shot
     jobs = api.get("/api/jobs").json()["items"]
     assert {j["kind"] for j in jobs} == {"experiment", "train", "eval"}
     assert all(j["status"] == "succeeded" for j in jobs)
