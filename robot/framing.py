@@ -132,14 +132,7 @@ class AnalyticFraming(FramingSensor):
         self.near = camera.config.near_m
 
     def measure(self, pose: CameraPose, world: World | None, lighting: Lighting | None) -> Framing:
-        return self.measure_points(self.camera.to_camera(self.corners, pose))
-
-    def measure_points(self, points: np.ndarray) -> Framing:
-        """The framing of the subject's corners given in camera coordinates (`to_camera`).
-
-        The batched env (`robot.envs.batch`) decides the common cases for all its robots
-        at once with the same rules and hands the others to this method, one by one.
-        """
+        points = self.camera.to_camera(self.corners, pose)
         forward = points[:, 0]
         if forward.max() <= self.near:
             return NOT_VISIBLE  # wholly behind the camera

@@ -31,14 +31,13 @@ from robot.envs import batch_kernel as kernel
 from robot.envs.dolly_in import place_at_start
 from robot.framing import AnalyticFraming, Framing, box_corners, box_edges
 from robot.reward import REWARD_FEATURES, coefficients_from, signed_weights
+from robot.shot import ShotTracker
 from robot.spaces import ACTION_FIELDS, action_space, observation_bounds, observation_space, validate_task
 from robot.starts import StartPose, validate_start_spec
 from robot.world import Lighting
 
 OUTCOMES: tuple[str | None, ...] = (None, "success", "subject_lost", "too_close", "left_arena", "timeout")
 """Outcome codes of `DollyInBatch.outcome`: an index into this tuple (0 while a shot goes on)."""
-SUCCESS, TIMEOUT = kernel.SUCCESS, kernel.TIMEOUT
-FAILURE_CODES = (kernel.SUBJECT_LOST, kernel.TOO_CLOSE, kernel.LEFT_ARENA)
 
 
 class BatchStep(NamedTuple):
@@ -139,6 +138,7 @@ class DollyInBatch:
 
         self._analytic = AnalyticFraming(PinholeCamera(self.config.camera), self.config.subject)
         self._scratch = KinematicDynamics(self.config)  # places one robot at its start
+        self._shot = ShotTracker(self.task, self.config, self.reward_coefficients, self.max_steps)
         self._corners = np.ascontiguousarray(box_corners(self.config.subject))
         self._edges = np.ascontiguousarray(box_edges(1), dtype=np.int64)
         self._parameters = parameters(self.config, self.reward_coefficients, self.max_steps)
@@ -182,22 +182,18 @@ class DollyInBatch:
             Lighting.sample(rng)  # the single env's draw, so that the next start matches it
         robot = self._scratch.state
         framing = self._analytic.measure(self._scratch.camera_pose(), None, None)
-        s, targets = self.state[index], self.config.targets
+        self._shot.reset(framing)  # the single env's first measurement, in its own code
+        s = self.state[index]
         s[:] = 0.0
         s[kernel.X], s[kernel.Y], s[kernel.YAW] = robot.x_m, robot.y_m, robot.yaw_rad
         s[kernel.PAN], s[kernel.TILT] = robot.pan_rad, robot.tilt_rad
-        s[kernel.SEEN_AREA] = -1.0  # `ShotTracker.reset`: nothing seen yet
+        s[kernel.VISIBLE] = 1.0 if framing.visible else 0.0
+        s[kernel.BOX_X0 : kernel.BOX_Y1 + 1] = (framing.x_min, framing.y_min, framing.x_max, framing.y_max)
+        s[kernel.SEEN_X : kernel.SEEN_AREA + 1] = self._shot.last_seen
+        s[kernel.PREV_AREA] = self._shot.prev_area
         self.counters[index] = 0
+        self.counters[index, kernel.LOST_STEPS] = self._shot.lost_steps
         self.reward_terms[index] = 0.0
-        if framing.visible:
-            s[kernel.VISIBLE] = 1.0
-            s[kernel.BOX_X0 : kernel.BOX_Y1 + 1] = (framing.x_min, framing.y_min, framing.x_max, framing.y_max)
-            s[kernel.SEEN_X] = (framing.x - targets.x) / targets.x
-            s[kernel.SEEN_Y] = (framing.y - targets.y) / targets.y
-            s[kernel.SEEN_AREA] = framing.area_pct / targets.area_pct - 1.0
-            s[kernel.PREV_AREA] = framing.area_pct
-        else:
-            self.counters[index, kernel.LOST_STEPS] = 1
 
     # -- steps ------------------------------------------------------------------------
     def validated_actions(self, actions: Any) -> np.ndarray:
@@ -235,7 +231,7 @@ class DollyInBatch:
         )
         outcome = self.outcome
         terminated = (outcome >= kernel.SUCCESS) & (outcome <= kernel.LEFT_ARENA)
-        return BatchStep(self._observations, self._rewards, terminated, outcome == TIMEOUT, outcome)
+        return BatchStep(self._observations, self._rewards, terminated, outcome == kernel.TIMEOUT, outcome)
 
     def observations(self) -> np.ndarray:
         """(N, obs) float32 observations of every robot now (after resets, too)."""

@@ -158,7 +158,7 @@ def _measure(
     box: np.ndarray,
     scratch: np.ndarray,
 ) -> bool:
-    """`AnalyticFraming.measure_points` on one robot's corners in camera coordinates."""
+    """`AnalyticFraming.measure` on one robot's corners, given in camera coordinates."""
     near, tan_h, tan_v = p[P_NEAR], p[P_TAN_H], p[P_TAN_V]
     n = forward.shape[0]
     f_min, f_max = forward.min(), forward.max()

@@ -43,8 +43,6 @@ class BatchedEnvView:
     observation_space = property(lambda self: self._venv.observation_space)
     action_space = property(lambda self: self._venv.action_space)
     render_mode = property(lambda self: None)
-    dynamics_name = property(lambda self: "kinematic")
-    sensor_name = property(lambda self: "analytic")
 
     @property
     def start_spec(self) -> str:
