@@ -5,14 +5,19 @@ Artifacts live in the studio's storage (`app.storage`) under
 `policies/policy-<id>/`: `model.zip` (SB3), `policy.onnx` (deterministic action, see
 `worker.export`), `contract.json`. The row holds the metrics and each file's name and
 sha256 (`artifacts`: `{"onnx": {"file": "policy.onnx", "sha256": ...}, ...}`).
+
+Readiness (`readiness`): whether a policy's evaluation says it is good enough to send
+to a robot. The one definition: the API shows it, and deploying a policy that is not
+ready needs `force` (`app.robots.hub`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from sqlmodel import col, select
 
@@ -20,9 +25,36 @@ from app.core.db import Database
 from app.models import Policy
 from app.storage import Storage, sha256_of_file, storage_from_settings
 
+READY_FRAMED_RATE = 0.9
+"""A policy is ready when its evaluation frames at least this fraction of its shots
+(`metrics["overall"]["framed_rate"]`, robot.evaluation): below it, one real take in
+ten or more would have to be shot again."""
+
 
 class PolicyNotFoundError(LookupError):
     pass
+
+
+class Readiness(NamedTuple):
+    ready: bool
+    reason: str
+    """Why it is not ready, for the user; empty when it is."""
+
+
+def readiness(metrics: Mapping[str, Any]) -> Readiness:
+    """Whether a policy with these metrics (its row's `metrics`) is ready to deploy."""
+    overall = metrics.get("overall")
+    if not isinstance(overall, Mapping):  # never evaluated, or its evaluation did not finish
+        return Readiness(False, "not evaluated")
+    rate = overall.get("framed_rate")
+    if isinstance(rate, bool) or not isinstance(rate, int | float) or not math.isfinite(rate):
+        # Evaluated before framed shots were scored: its completed rate says nothing of framing.
+        return Readiness(False, "no framed rate measured (evaluated before framed shots were scored)")
+    if rate < READY_FRAMED_RATE:
+        # Floored, so that 89.6% never reads as the 90% it falls short of.
+        shown = math.floor(100 * rate + 1e-9)
+        return Readiness(False, f"frames {shown}% of evaluation shots, below {READY_FRAMED_RATE:.0%}")
+    return Readiness(True, "")
 
 
 class PolicyRegistry:

@@ -14,7 +14,12 @@ number is unit-tested without a robot.
 - Tables III-V: the final framing error |final - target| for area (target 10), x (60)
   and y (40), real and sim, averaged over the start's runs, with the error relative to
   the target in percent. With one run per start (the paper) it is the paper's number.
-- The success rate over the random-start runs (the paper's 75 trials).
+- The success rate over the random-start runs (the paper's 75 trials): the runs that
+  completed the shot.
+- The framed rate, per canonical start and over the random-start runs, real and sim: the
+  runs that completed the shot with the subject's centre within
+  `FramingTargets.framed_x_tolerance` of x and `framed_y_tolerance` of y at the end, as
+  `robot.evaluation` scores an evaluation episode `framed` (the studio's headline figure).
 
 "Final" is the last step in which the subject was seen, as in `robot.evaluation`.
 """
@@ -54,6 +59,8 @@ class RunRecord:
     sim_total_reward: float | None
     real: dict[str, list[Any]] = field(default_factory=dict)
     sim: dict[str, list[Any]] = field(default_factory=dict)
+    sim_outcome: str | None = None
+    """How the sim twin's episode ended (the series file's `sim_outcome`); None without a twin."""
 
 
 def pearson(first: Sequence[float], second: Sequence[float]) -> float | None:
@@ -87,6 +94,18 @@ def final_framing(series: dict[str, list[Any]]) -> dict[str, float] | None:
     return None
 
 
+def is_framed(outcome: str | None, series: dict[str, list[Any]], targets: FramingTargets) -> bool:
+    """A framed shot, as `robot.evaluation.score_arrays` scores an episode: completed
+    (`success`) with the subject's centre within the framing tolerances of the target at
+    the last step it was seen. A run whose subject was never seen is not framed."""
+    final = final_framing(series) if outcome == "success" else None
+    return (
+        final is not None
+        and abs(final["x"] - targets.x) <= targets.framed_x_tolerance
+        and abs(final["y"] - targets.y) <= targets.framed_y_tolerance
+    )
+
+
 def _mean(values: Sequence[float | None]) -> float | None:
     present = [v for v in values if v is not None]
     return sum(present) / len(present) if present else None
@@ -112,6 +131,22 @@ class MetricComparison(BaseModel):
     """Mean over the runs of each run's sim-real correlation."""
 
 
+class FramedCount(BaseModel):
+    runs: int
+    """The runs counted: every run on the real side; on the sim side, those with a sim twin."""
+    framed: int
+    rate: float | None
+    """framed / runs; None without runs."""
+
+
+class FramedRates(BaseModel):
+    """How many runs ended framed (completed, the subject's centre within the framing
+    tolerances of the target at the last step it was seen), real and their sim twins."""
+
+    real: FramedCount
+    sim: FramedCount
+
+
 class StartRow(BaseModel):
     """Table II's row for one canonical start."""
 
@@ -121,6 +156,8 @@ class StartRow(BaseModel):
     """P1, P3 or P5."""
     runs: int
     successes: int
+    """Runs that completed the shot (outcome `success`)."""
+    framed: FramedRates
     reward: SimReal
     area: MetricComparison
     x: MetricComparison
@@ -151,10 +188,13 @@ class ErrorTable(BaseModel):
 
 
 class SuccessRate(BaseModel):
+    """The random-start runs: how many completed the shot, and how many were framed."""
+
     runs: int
     successes: int
     rate: float | None
     """successes / runs; None without runs."""
+    framed: FramedRates
 
 
 class Sim2RealReport(BaseModel):
@@ -166,11 +206,28 @@ class Sim2RealReport(BaseModel):
     starts: list[StartRow]
     errors: list[ErrorTable]
     random: SuccessRate
+    framed_x_tolerance: float
+    """A framed shot ends with the subject's centre within this of the target x (frame units)..."""
+    framed_y_tolerance: float
+    """... and within this of the target y."""
 
 
 def _error(finals: Sequence[dict[str, float] | None], metric: str, target: float) -> ErrorCell:
     error = _mean([abs(f[metric] - target) if f is not None else None for f in finals])
     return ErrorCell(error=error, relative_pct=None if error is None else 100.0 * error / target)
+
+
+def _count(framed: Sequence[bool]) -> FramedCount:
+    return FramedCount(runs=len(framed), framed=sum(framed), rate=sum(framed) / len(framed) if framed else None)
+
+
+def framed_rates(records: Sequence[RunRecord], targets: FramingTargets) -> FramedRates:
+    """The framed counts of these runs, real and sim (the sim over the runs with a twin)."""
+    twinned = [r for r in records if r.sim.get("visible")]
+    return FramedRates(
+        real=_count([is_framed(r.outcome, r.real, targets) for r in records]),
+        sim=_count([is_framed(r.sim_outcome, r.sim, targets) for r in twinned]),
+    )
 
 
 def make_report(
@@ -201,6 +258,7 @@ def make_report(
                 position=POSITIONS[name],
                 runs=len(group),
                 successes=sum(r.outcome == "success" for r in group),
+                framed=framed_rates(group, targets),
                 reward=SimReal(
                     sim=_mean([r.sim_total_reward for r in group]), real=_mean([r.total_reward for r in group])
                 ),
@@ -229,7 +287,14 @@ def make_report(
         errors=[
             ErrorTable(metric=metric, target=target_of(metric, targets), rows=errors[metric]) for metric in METRICS
         ],
-        random=SuccessRate(runs=len(random), successes=successes, rate=successes / len(random) if random else None),
+        random=SuccessRate(
+            runs=len(random),
+            successes=successes,
+            rate=successes / len(random) if random else None,
+            framed=framed_rates(random, targets),
+        ),
+        framed_x_tolerance=targets.framed_x_tolerance,
+        framed_y_tolerance=targets.framed_y_tolerance,
     )
 
 
@@ -246,6 +311,16 @@ def _cell(cell: ErrorCell) -> str:
     return f"{cell.error:.2f} ({cell.relative_pct:.1f}%)"
 
 
+def _framed(count: FramedCount) -> str:
+    if count.rate is None:
+        return MISSING
+    return f"{count.framed} / {count.runs} ({100 * count.rate:.1f}%)"
+
+
+def _completed(successes: int, runs: int) -> str:
+    return f"{successes} / {runs}" if runs else MISSING
+
+
 def _start(name: str, position: str) -> str:
     return f"{name.capitalize()} ({position})"
 
@@ -258,6 +333,30 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
     ]
 
 
+def _framed_rows(report: Sim2RealReport) -> list[list[str]]:
+    """The framed-shots table's rows: each canonical start, then the random starts."""
+    rows = [(_start(r.start, r.position), r.runs, r.successes, r.framed) for r in report.starts]
+    rows.append(("Random", report.random.runs, report.random.successes, report.random.framed))
+    return [
+        [label, str(runs), _framed(framed.real), _framed(framed.sim), _completed(successes, runs)]
+        for label, runs, successes, framed in rows
+    ]
+
+
+def _percent(rate: float | None) -> str:
+    return MISSING if rate is None else f"{100 * rate:.1f}%"
+
+
+def random_text(random: SuccessRate) -> str:
+    """The random starts' line: "30 of 75 runs were framed (40.0%); 52 of 75 runs completed
+    the shot (69.3%)." (the framed count is the real runs')."""
+    framed = random.framed.real
+    return (
+        f"{framed.framed} of {framed.runs} runs were framed ({_percent(framed.rate)}); "
+        f"{random.successes} of {random.runs} runs completed the shot ({_percent(random.rate)})."
+    )
+
+
 def to_markdown(report: Sim2RealReport) -> str:
     """The report as the paper's tables, in Markdown."""
     scope = f"policy {report.policy_id}"
@@ -266,6 +365,17 @@ def to_markdown(report: Sim2RealReport) -> str:
     if report.campaign_id is not None:
         scope += f", campaign {report.campaign_id}"
     lines = [f"# Sim-to-real: {scope}", "", f"{report.runs} runs (finished or stopped).", ""]
+    targets = {table.metric: table.target for table in report.errors}
+    lines += [
+        "## Framed shots",
+        "",
+        f"Runs that completed the shot with the subject's centre within {report.framed_x_tolerance:g} of x "
+        f"{targets['x']:g} and {report.framed_y_tolerance:g} of y {targets['y']:g} (frame units) at the last step it "
+        "was seen; sim: each run's sim twin. Completed: the runs that completed the shot, framed or not.",
+        "",
+        *_table(["Start", "Runs", "Framed real", "Framed sim", "Completed real"], _framed_rows(report)),
+        "",
+    ]
     lines += [
         "## Table II: sim vs real per start",
         "",
@@ -299,7 +409,5 @@ def to_markdown(report: Sim2RealReport) -> str:
             ),
             "",
         ]
-    random = report.random
-    rate = MISSING if random.rate is None else f"{100 * random.rate:.1f}%"
-    lines += ["## Random starts", "", f"{random.successes} of {random.runs} runs completed the shot ({rate}).", ""]
+    lines += ["## Random starts", "", random_text(report.random), ""]
     return "\n".join(lines)

@@ -99,7 +99,9 @@ def run_campaigns(
             path = f"/api/robots/{robot['id']}"
             _wait(lambda: _ok(client.get(path))["online"], 30, "the agent to connect")
             for policy_id in policy_ids:
-                _ok(client.post(f"{path}/deploy", json={"policy_id": policy_id}))
+                # Forced: the experiment measures each policy on a twin made for it, ready or not
+                # (how a policy below the framed bar transfers is part of the comparison).
+                _ok(client.post(f"{path}/deploy", json={"policy_id": policy_id, "force": True}))
                 state = _wait(
                     lambda: (r := _ok(client.get(path)))["deploy_status"] != "pending" and r, 60, "the deploy"
                 )
@@ -154,6 +156,10 @@ def _fmt(value: float | None, digits: int = 2) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}"
 
 
+def _rate(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.0%}"
+
+
 def side_by_side(reports: list[dict[str, Any]]) -> str:
     """Table II (and the error tables' real columns) with the methods as row groups."""
     lines = [
@@ -186,14 +192,18 @@ def side_by_side(reports: list[dict[str, Any]]) -> str:
                 cells.append(f"{_fmt(cell['error'])} ({_fmt(cell['relative_pct'], 1)}%)")
             lines.append("| " + " | ".join(cells) + " |")
             label = ""
-    lines += ["", "| method | random-start runs | successes | success rate |", "| --- | --- | --- | --- |"]
+    lines += [
+        "",
+        "| method | random-start runs | framed | framed rate | completed | completed rate |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for entry in reports:
         random = entry["report"]["random"]
-        rate = "n/a" if random["rate"] is None else f"{random['rate']:.0%}"
-        lines.append(
-            f"| {entry['policy']['algo'].upper()} (policy {entry['policy']['id']}) | {random['runs']} "
-            f"| {random['successes']} | {rate} |"
-        )
+        framed = random.get("framed", {}).get("real")  # a report from before framed shots has none
+        cells = [f"{entry['policy']['algo'].upper()} (policy {entry['policy']['id']})", str(random["runs"])]
+        cells += [str(framed["framed"]), _rate(framed["rate"])] if framed else ["n/a", "n/a"]
+        cells += [str(random["successes"]), _rate(random["rate"])]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 from pydantic import BaseModel
 
 from app.models import DeployState, Robot, Run, RunStatus, utc_now
-from app.policies import PolicyNotFoundError, PolicyRegistry
+from app.policies import PolicyNotFoundError, PolicyRegistry, readiness
 from app.robots import live
 from app.robots.campaign import Campaign, CampaignPlan
 from app.robots.registry import RobotConflictError, RobotRegistry
@@ -67,6 +67,11 @@ CLOSE_GOING_AWAY = 1001
 
 class RobotOfflineError(RobotConflictError):
     """The robot has no live connection."""
+
+
+class PolicyNotReadyError(RobotConflictError):
+    """The policy's evaluation says it is not ready (`app.policies.readiness`) and the deploy
+    was not forced."""
 
 
 class AgentMessageError(ValueError):
@@ -234,7 +239,8 @@ class RobotHub:
 
     async def _resume_deploy(self, connection: AgentConnection, robot: Robot, held: p.Deployed | None) -> None:
         """The agent still holding the deployed policy is ready at once; one that lost it
-        (a restart, a new disk) is sent it again."""
+        (a restart, a new disk) is sent it again. Its readiness is not asked again: it was
+        deployed (forced or not) already, and this only restores that."""
         assert robot.id is not None
         if robot.deployed_policy_id is None:
             return
@@ -628,8 +634,13 @@ class RobotHub:
         await self._publish_status(robot_id)
 
     # -- commands ------------------------------------------------------------------------
-    async def deploy(self, robot_id: int, policy_id: int) -> Robot:
-        """Send `deploy`; the robot's deploy status is pending until the agent answers."""
+    async def deploy(self, robot_id: int, policy_id: int, force: bool = False) -> Robot:
+        """Send `deploy`; the robot's deploy status is pending until the agent answers.
+
+        A policy that is not ready (`app.policies.readiness`: not evaluated, or framing
+        under 90% of its evaluation shots) is refused unless `force`. That check comes
+        last, so that a refusal `force` would not lift (offline, busy, another task) says
+        so instead of asking for `force`."""
         robot = await asyncio.to_thread(self.registry.get, robot_id)
         policy = await asyncio.to_thread(self.policies.get, policy_id)  # PolicyNotFoundError: 404
         connection = self._connection(robot_id)
@@ -645,6 +656,12 @@ class RobotHub:
         if control_hz is not None and contract.get("control_hz") != control_hz:
             raise RobotConflictError(
                 f"policy {policy_id} runs at {contract.get('control_hz')} Hz; robot {robot_id} at {control_hz} Hz"
+            )
+        ready, reason = readiness(policy.metrics)
+        if not ready and not force:
+            raise PolicyNotReadyError(
+                f"policy {policy_id} is not ready ({reason}): nothing was sent to robot {robot_id}; "
+                'deploy it anyway with "force": true'
             )
         before = robot
         robot = await asyncio.to_thread(self.registry.set_deploy, robot_id, policy_id, DeployState.pending)

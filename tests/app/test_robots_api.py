@@ -53,15 +53,20 @@ def client(settings) -> Iterator[LoopbackClient]:
         yield test_client
 
 
+READY_METRICS = {"overall": {"framed_rate": 0.95, "success_rate": 1.0, "mean_return": 40.0}}
+"""An evaluation that makes a policy ready to deploy (framed at least 90%: app.policies)."""
+
+
 @pytest.fixture
 def add_policy(client, onnx_file) -> Callable[..., int]:
-    """Register a policy with its ONNX file and contract, as a training job would."""
+    """Register a policy with its ONNX file and contract, as a training job would; ready to
+    deploy unless `metrics` say otherwise."""
     from app.storage import sha256_of_file
     from worker.export import make_contract, write_contract
 
-    def add(task: str = "base") -> int:
+    def add(task: str = "base", metrics: dict[str, Any] = READY_METRICS) -> int:
         registry = PolicyRegistry(client.app.state.studio.db)
-        policy = registry.create(algo="ppo", task=task)
+        policy = registry.create(algo="ppo", task=task, metrics=metrics)
         assert policy.id is not None
         folder = registry.folder(policy.id)
         folder.mkdir(parents=True)
@@ -371,6 +376,40 @@ def test_a_policy_is_deployed_and_fetched_with_the_robots_token(client, add_poli
         assert robot(client, robot_id)["deploy_reason"] == "limits"
 
 
+def test_a_policy_that_is_not_ready_is_refused_unless_forced_and_the_refusal_changes_nothing(client, add_policy):
+    ready = add_policy()
+    not_ready = {
+        add_policy(metrics={"overall": {"framed_rate": 0.4, "success_rate": 0.9}}): "frames 40% of evaluation shots, "
+        "below 90%",
+        add_policy(metrics={}): "not evaluated",
+        add_policy(metrics={"overall": {"success_rate": 1.0}}): "no framed rate measured",  # an older evaluation
+    }
+    shown = {p["id"]: p for p in client.get("/api/policies").json()["items"]}
+    assert (shown[ready]["ready"], shown[ready]["readiness"]) == (True, "")
+    for policy_id, reason in not_ready.items():
+        assert shown[policy_id]["ready"] is False and shown[policy_id]["readiness"].startswith(reason)
+    assert client.get(f"/api/policies/{policy_id}").json()["readiness"] == shown[policy_id]["readiness"]
+
+    robot_id, token = register(client)
+    with client.websocket_connect("/ws/agent", headers=bearer(token)) as ws:
+        hello(ws)
+        deploy_ready(client, ws, robot_id, token, ready)  # a ready policy needs no force
+        state = ("deployed_policy_id", "deploy_status", "deploy_reason")
+        for policy_id, reason in not_ready.items():
+            ws.send_json({"type": "heartbeat", "t": time.monotonic()})  # online however slow the machine
+            refused = client.post(f"/api/robots/{robot_id}/deploy", json={"policy_id": policy_id})
+            assert refused.status_code == 409, refused.text
+            assert reason in refused.json()["detail"] and '"force": true' in refused.json()["detail"]
+            shown_robot = robot(client, robot_id)
+            assert [shown_robot[k] for k in state] == [ready, "ready", ""]  # untouched: still the ready one
+        weak = next(iter(not_ready))
+        forced = client.post(f"/api/robots/{robot_id}/deploy", json={"policy_id": weak, "force": True})
+        assert forced.status_code == 202, forced.text
+        assert (forced.json()["deployed_policy_id"], forced.json()["deploy_status"]) == (weak, "pending")
+        sent = ws.receive_json()  # the first message since the ready deploy: the refusals sent nothing
+        assert (sent["type"], sent["policy_id"]) == ("deploy", weak)
+
+
 # -- runs --------------------------------------------------------------------------------------
 
 
@@ -613,7 +652,11 @@ def test_the_robot_routes_are_in_the_openapi_spec_with_their_models(client):
         "/api/policies/{policy_id}/sim2real",
     ):
         assert path in paths, path
-    assert {"RobotPublic", "RunPublic", "CampaignPublic", "Sim2RealReport"} <= set(spec["components"]["schemas"])
+    schemas = spec["components"]["schemas"]
+    assert {"RobotPublic", "RunPublic", "CampaignPublic", "Sim2RealReport"} <= set(schemas)
+    assert schemas["DeployRequest"]["properties"]["force"]["default"] is False
+    assert {"ready", "readiness"} <= set(schemas["PolicyPublic"]["required"])
+    assert "not ready" in paths["/api/robots/{robot_id}/deploy"]["post"]["responses"]["409"]["description"]
 
 
 def test_a_robot_that_stops_heartbeating_shows_offline_while_still_connected(tmp_path):

@@ -1,10 +1,11 @@
-"""The sim-to-real tables: SRCC, final framing errors, success rate, and their Markdown."""
+"""The sim-to-real tables: SRCC, final framing errors, completed and framed rates, and their Markdown."""
 
 from __future__ import annotations
 
 import pytest
 
-from app.sim2real import RunRecord, final_framing, make_report, pearson, srcc, to_markdown
+from app.sim2real import RunRecord, final_framing, is_framed, make_report, pearson, srcc, to_markdown
+from robot.config import FramingTargets
 
 
 def series(area: list[float], x: list[float] | None = None, y: list[float] | None = None, visible=None) -> dict:
@@ -17,9 +18,17 @@ def series(area: list[float], x: list[float] | None = None, y: list[float] | Non
     }
 
 
-def record(start: str, real: dict, sim: dict, outcome: str = "success", reward=(-10.0, -12.0)) -> RunRecord:
+def record(
+    start: str, real: dict, sim: dict, outcome: str = "success", reward=(-10.0, -12.0), sim_outcome="success"
+) -> RunRecord:
     return RunRecord(
-        start=start, outcome=outcome, total_reward=reward[0], sim_total_reward=reward[1], real=real, sim=sim
+        start=start,
+        outcome=outcome,
+        total_reward=reward[0],
+        sim_total_reward=reward[1],
+        real=real,
+        sim=sim,
+        sim_outcome=sim_outcome,
     )
 
 
@@ -75,6 +84,46 @@ def test_the_tables_average_over_the_runs_of_each_start_and_give_errors_against_
     assert (report.random.runs, report.random.successes, report.random.rate) == (2, 1, 0.5)
 
 
+def test_a_run_is_framed_when_it_completed_with_the_subject_centred_at_the_last_step_it_was_seen():
+    targets = FramingTargets()  # within 12 of x 60 and 8 of y 40
+    assert is_framed("success", series([9.0, 10.0], x=[30, 72], y=[20, 32]), targets)  # both at the edge
+    assert not is_framed("success", series([10.0], x=[72.5]), targets)
+    assert not is_framed("success", series([10.0], y=[31.5]), targets)
+    assert not is_framed("timeout", series([10.0]), targets)  # centred, but not completed
+    assert not is_framed(None, series([10.0]), targets)
+    seen_then_lost = series([10.0, 0.0], x=[60, 0], y=[40, 0], visible=[True, False])
+    assert is_framed("success", seen_then_lost, targets)
+    assert not is_framed("success", series([0.0], visible=[False]), targets)
+
+
+def test_the_framed_rate_counts_per_start_and_over_random_starts_real_and_sim():
+    centred, off = series([8.0, 10.0]), series([8.0, 10.0], x=[60, 80])
+    runs = [
+        record("P1", centred, centred),
+        record("left", off, centred),
+        record("P1", centred, off, outcome="timeout", sim_outcome="success"),
+        record("random", centred, centred, sim_outcome="subject_lost"),
+        record("random", centred, {}, outcome="too_close"),  # no twin: not counted on the sim side
+    ]
+    report = make_report(runs, policy_id=3)
+    left, centre, _ = report.starts
+    assert (left.framed.real.framed, left.framed.real.runs, left.framed.real.rate) == (1, 3, pytest.approx(1 / 3))
+    assert (left.framed.sim.framed, left.framed.sim.runs) == (2, 3)
+    assert left.successes == 2  # completed, framed or not
+    assert (centre.framed.real.runs, centre.framed.real.rate, centre.framed.sim.rate) == (0, None, None)
+    random = report.random.framed
+    assert (random.real.framed, random.real.runs, random.sim.framed, random.sim.runs) == (1, 2, 0, 1)
+    assert (report.framed_x_tolerance, report.framed_y_tolerance) == (12.0, 8.0)
+
+    text = to_markdown(report)
+    assert "| Start | Runs | Framed real | Framed sim | Completed real |" in text
+    assert "| Left (P1) | 3 | 1 / 3 (33.3%) | 2 / 3 (66.7%) | 2 / 3 |" in text
+    assert "| Centre (P3) | 0 | n/a | n/a | n/a |" in text
+    assert "| Random | 2 | 1 / 2 (50.0%) | 0 / 1 (0.0%) | 1 / 2 |" in text
+    assert "within 12 of x 60 and 8 of y 40" in text
+    assert "1 of 2 runs were framed (50.0%); 1 of 2 runs completed the shot (50.0%)." in text
+
+
 def test_the_markdown_holds_the_papers_tables():
     runs = [record(start, series([8.0, 10.0]), series([8.0, 10.5])) for start in ("P1", "P3", "P5")]
     text = to_markdown(make_report(runs, policy_id=7, robot_id=2))
@@ -98,7 +147,11 @@ def test_the_experiment_puts_the_methods_side_by_side():
         return {"policy": {"id": policy_id, "algo": algo}, "report": report}
 
     table = side_by_side([entry(4, "gail", 10.2), entry(11, "td3", 11.0)])
+    entry_without_framed = entry(4, "gail", 10.2)
     lines = table.splitlines()
     assert lines[2].startswith("| GAIL (policy 4) | left (P1, 1 runs) | -12.00 | -10.00 | 10.00 | 10.20 |")
     assert any(line.startswith("| TD3 (policy 11) | left | 1.00 (10.0%)") for line in lines)
-    assert "| GAIL (policy 4) | 2 | 2 | 100% |" in lines
+    assert "| method | random-start runs | framed | framed rate | completed | completed rate |" in lines
+    assert "| GAIL (policy 4) | 2 | 2 | 100% | 2 | 100% |" in lines
+    del entry_without_framed["report"]["random"]["framed"]  # a report from before framed shots
+    assert "| GAIL (policy 4) | 2 | n/a | n/a | 2 | 100% |" in side_by_side([entry_without_framed]).splitlines()

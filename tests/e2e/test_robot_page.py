@@ -14,6 +14,7 @@ import signal
 import subprocess
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -28,9 +29,14 @@ ROBOT = "e2e-rosie"
 # the conftest's fixtures): none carries a shorter deadline of its own, none is a fixed sleep.
 
 
-def register_policy(data_dir: Path, task: str = "base") -> int:
+READY_METRICS = {"overall": {"framed_rate": 0.95, "success_rate": 1.0, "mean_return": 40.0}}
+"""An evaluation that makes a policy ready to deploy (framed at least 90%: app.policies)."""
+
+
+def register_policy(data_dir: Path, task: str = "base", metrics: dict[str, Any] = READY_METRICS) -> int:
     """An untrained PPO policy in the studio's registry, with its ONNX file and contract,
-    as a training job leaves one (the studio has the SQLite file open: that is fine)."""
+    as a training job leaves one (the studio has the SQLite file open: that is fine); its
+    metrics (an evaluation it never had) make it ready to deploy unless told otherwise."""
     from app.core.config import Settings
     from app.core.db import Database
     from app.policies import PolicyRegistry
@@ -40,7 +46,7 @@ def register_policy(data_dir: Path, task: str = "base") -> int:
     db = Database(Settings(data_dir=data_dir), upgrade=False)
     try:
         registry = PolicyRegistry(db)
-        policy = registry.create(algo="ppo", task=task)
+        policy = registry.create(algo="ppo", task=task, metrics=metrics)
         assert policy.id is not None
         folder = export_policy_folder(registry.folder(policy.id), task=task, policy_id=policy.id)
         files = {"onnx": folder / "policy.onnx", "contract": folder / "contract.json"}
@@ -120,6 +126,20 @@ def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
     from playwright.sync_api import expect
 
     policy_id = register_policy(studio_up.data_dir)
+    weak = register_policy(studio_up.data_dir, metrics={"overall": {"framed_rate": 0.4, "success_rate": 0.9}})
+    reason = "frames 40% of evaluation shots, below 90%"
+
+    # The Policies page marks the policy below the framed bar, its framed rate first.
+    page.goto(f"{studio_up.url}/#/policies")
+    weak_row = page.locator(f'[data-testid="policy-row"][data-policy-id="{weak}"]')
+    expect(weak_row.get_by_test_id("policy-ready")).to_have_attribute("data-ready", "false")
+    expect(weak_row.get_by_test_id("policy-ready")).to_contain_text("not ready")
+    expect(weak_row.get_by_test_id("policy-ready")).to_contain_text(reason)
+    expect(weak_row.get_by_test_id("policy-framed")).to_have_text("40%")
+    ready_row = page.locator(f'[data-testid="policy-row"][data-policy-id="{policy_id}"]')
+    expect(ready_row.get_by_test_id("policy-ready")).to_have_text("ready")
+    screenshot(page, "policies-readiness")
+
     page.goto(f"{studio_up.url}/#/robot")
     expect(page.get_by_test_id("nav-robot")).to_have_attribute("aria-current", "page")
     estop = page.get_by_test_id("estop")
@@ -144,11 +164,33 @@ def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
     expect(selected).to_have_attribute("data-robot-id", str(robot_id))
     expect(page.get_by_test_id("live-connection")).to_have_attribute("data-state", "connected")
 
-    # Deploy the policy: pending, then the agent's answer.
+    # A policy that is not ready: marked in the picker, and Deploy asks first, saying why;
+    # nothing reaches the robot until it is confirmed.
+    picker = page.get_by_test_id("deploy-policy")
+    expect(picker.locator(f'option[value="{weak}"]')).to_contain_text(f"not ready: {reason}")
+    picker.select_option(str(weak))
+    expect(page.get_by_test_id("deploy-not-ready")).to_contain_text(reason)
+    page.get_by_test_id("deploy-button").click()
+    confirm = page.get_by_test_id("deploy-confirm")
+    expect(confirm).to_contain_text(f"Policy {weak} is not ready: {reason}. Deploy it anyway?")
+    expect(page.get_by_test_id("deploy-button")).to_be_disabled()
+    assert api(studio_up, f"/api/robots/{robot_id}")["deploy_status"] == "none"  # asked, not sent
+    screenshot(page, "robot-deploy-confirm")
+    page.get_by_test_id("deploy-confirm-cancel").click()
+    expect(confirm).to_be_hidden()
+    assert api(studio_up, f"/api/robots/{robot_id}")["deploy_status"] == "none"
+    page.get_by_test_id("deploy-button").click()
+    page.get_by_test_id("deploy-confirm-button").click()  # deployed anyway, with force
+    expect(selected.get_by_test_id("deploy-status")).to_have_attribute("data-status", "ready")
+    expect(selected.get_by_test_id("deployed-policy")).to_have_text(f"policy {weak}")
+    expect(selected.get_by_test_id("deployed-not-ready")).to_contain_text("not ready")
+
+    # Deploy the ready policy: no question, pending, then the agent's answer.
     page.get_by_test_id("deploy-policy").select_option(str(policy_id))
     page.get_by_test_id("deploy-button").click()
-    expect(selected.get_by_test_id("deploy-status")).to_have_attribute("data-status", "ready")
     expect(selected.get_by_test_id("deployed-policy")).to_have_text(f"policy {policy_id}")
+    expect(selected.get_by_test_id("deploy-status")).to_have_attribute("data-status", "ready")
+    expect(page.get_by_test_id("deploy-confirm")).to_be_hidden()
     expect(page.get_by_test_id("report-policy")).to_have_value(str(policy_id))
     expect(page.get_by_test_id("report-empty")).to_be_visible()  # no run yet
 

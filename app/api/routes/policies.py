@@ -12,7 +12,7 @@ from pydantic import BaseModel
 from app.api.deps import AdminOnly, StudioDep
 from app.api.stored_files import stored_file_response
 from app.models import Policy
-from app.policies import PolicyNotFoundError
+from app.policies import PolicyNotFoundError, readiness
 from app.robots.runs import RunStore
 from app.sim2real import RunRecord, Sim2RealReport, make_report, to_markdown
 from app.storage import StorageKeyError
@@ -31,8 +31,17 @@ class PolicyPublic(BaseModel):
     seed: int
     total_timesteps: int
     metrics: dict[str, Any]
+    """The evaluation: `overall` and `by_start[group]` summaries (`framed_rate`, `success_rate`
+    (completed), returns, framing errors), `onnx_parity_max_abs_error`, and for GAIL with a
+    BC warm start `warm_start` (the warm-started policy's evaluation alone)."""
     artifacts: dict[str, Any]
     created_at: datetime
+    ready: bool
+    """Ready to deploy: evaluated, and framing at least `app.policies.READY_FRAMED_RATE` (90%)
+    of its evaluation shots. Deploying one that is not needs `force` (POST /api/robots/{id}/deploy)."""
+    readiness: str
+    """Why it is not ready ("frames 40% of evaluation shots, below 90%", "not evaluated",
+    "no framed rate measured ..."); empty when it is."""
 
 
 class PolicyList(BaseModel):
@@ -41,7 +50,9 @@ class PolicyList(BaseModel):
 
 
 def _public(policy: Policy) -> PolicyPublic:
-    return PolicyPublic.model_validate(policy, from_attributes=True)
+    ready, reason = readiness(policy.metrics)
+    fields = {name: getattr(policy, name) for name in PolicyPublic.model_fields if name not in ("ready", "readiness")}
+    return PolicyPublic(**fields, ready=ready, readiness=reason)
 
 
 @router.get("", response_model=PolicyList)
@@ -118,7 +129,8 @@ def get_sim2real(
     """The paper's sim-to-real tables (II-V) from the policy's runs that ran to an outcome
     (finished, or stopped by the safety layer), on one robot or all, in one campaign or
     all: per canonical start, sim vs real reward, final framing and SRCC; the framing
-    errors; the success rate from random starts. `format=markdown` answers the tables."""
+    errors; the completed and framed rates, per start and from random starts.
+    `format=markdown` answers the tables."""
     try:
         studio.policies.get(policy_id)
     except PolicyNotFoundError as error:
@@ -136,6 +148,7 @@ def get_sim2real(
                 sim_total_reward=run.sim_total_reward,
                 real=document.get("real", {}),
                 sim=document.get("sim", {}),
+                sim_outcome=document.get("sim_outcome"),
             )
         )
     report = make_report(records, policy_id, robot_id, campaign_id)

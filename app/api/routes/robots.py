@@ -21,6 +21,7 @@ from fastapi.responses import FileResponse
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 from app.api.deps import AdminOnly, HubDep, bearer_token
+from app.api.error_responses import conflict
 from app.api.routes.runs import RunPublic, public_run
 from app.api.stored_files import stored_file_response
 from app.models import Robot, RobotBackend
@@ -84,6 +85,9 @@ class RobotList(BaseModel):
 
 class DeployRequest(_Request):
     policy_id: int = Field(ge=1, le=2**31 - 1)
+    force: bool = False
+    """Deploy even a policy that is not ready (PolicyPublic.ready: not evaluated, or framing
+    under 90% of its evaluation shots); without it such a policy is refused with 409."""
 
 
 class RunCreate(_Request):
@@ -268,14 +272,22 @@ async def get_deployed_contract(hub: HubDep, robot_id: RobotId, authorization: A
 
 
 @router.post(
-    "/{robot_id}/deploy", response_model=RobotPublic, status_code=status.HTTP_202_ACCEPTED, dependencies=[AdminOnly]
+    "/{robot_id}/deploy",
+    response_model=RobotPublic,
+    status_code=status.HTTP_202_ACCEPTED,
+    dependencies=[AdminOnly],
+    responses=conflict(
+        "the robot is offline or busy, does not run the policy's task or control rate, or the policy is not "
+        "ready (PolicyPublic.readiness says why) and `force` is not true. Nothing is sent to the robot."
+    ),
 )
 async def deploy(hub: HubDep, robot_id: RobotId, request: DeployRequest) -> RobotPublic:
     """Push a policy to the robot: its deploy status is pending until the agent answers
     ready, refused or error. 404 for an unknown policy; 409 when the robot is offline,
-    busy, or does not run the policy's task."""
+    busy, or does not run the policy's task, or when the policy is not ready (not
+    evaluated, or framing under 90% of its evaluation shots) and `force` is not true."""
     try:
-        robot = await hub.deploy(robot_id, request.policy_id)
+        robot = await hub.deploy(robot_id, request.policy_id, force=request.force)
     except PolicyNotFoundError as error:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
     return _public(hub, robot)

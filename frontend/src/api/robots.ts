@@ -15,8 +15,9 @@ export const deleteRobot = (id: number) => call(api.DELETE("/api/robots/{robot_i
 export const rotateToken = (id: number) => call(api.POST("/api/robots/{robot_id}/token", robot(id)));
 export const revokeToken = (id: number) => call(api.DELETE("/api/robots/{robot_id}/token", robot(id)));
 
-export const deployPolicy = (id: number, policyId: number) =>
-  call(api.POST("/api/robots/{robot_id}/deploy", { ...robot(id), body: { policy_id: policyId } }));
+/** Deploy; a policy that is not ready (PolicyPublic.ready) is refused (409) unless `force`. */
+export const deployPolicy = (id: number, policyId: number, force = false) =>
+  call(api.POST("/api/robots/{robot_id}/deploy", { ...robot(id), body: { policy_id: policyId, force } }));
 export const startRun = (id: number, body: RunCreate) => call(api.POST("/api/robots/{robot_id}/run", { ...robot(id), body }));
 export const estopRobot = (id: number, reason = "") =>
   call(api.POST("/api/robots/{robot_id}/estop", { ...robot(id), body: { reason } }));

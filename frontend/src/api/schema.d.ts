@@ -718,7 +718,8 @@ export interface paths {
          * @description The paper's sim-to-real tables (II-V) from the policy's runs that ran to an outcome
          *     (finished, or stopped by the safety layer), on one robot or all, in one campaign or
          *     all: per canonical start, sim vs real reward, final framing and SRCC; the framing
-         *     errors; the success rate from random starts. `format=markdown` answers the tables.
+         *     errors; the completed and framed rates, per start and from random starts.
+         *     `format=markdown` answers the tables.
          */
         get: operations["get_sim2real_api_policies__policy_id__sim2real_get"];
         put?: never;
@@ -905,7 +906,8 @@ export interface paths {
          * Deploy
          * @description Push a policy to the robot: its deploy status is pending until the agent answers
          *     ready, refused or error. 404 for an unknown policy; 409 when the robot is offline,
-         *     busy, or does not run the policy's task.
+         *     busy, or does not run the policy's task, or when the policy is not ready (not
+         *     evaluated, or framing under 90% of its evaluation shots) and `force` is not true.
          */
         post: operations["deploy_api_robots__robot_id__deploy_post"];
         delete?: never;
@@ -1500,6 +1502,11 @@ export interface components {
         DeployRequest: {
             /** Policy Id */
             policy_id: number;
+            /**
+             * Force
+             * @default false
+             */
+            force?: boolean;
         };
         /** EStopRequest */
         EStopRequest: {
@@ -1561,6 +1568,24 @@ export interface components {
          * @enum {string}
          */
         ExportFormat: "imitation" | "lerobot";
+        /** FramedCount */
+        FramedCount: {
+            /** Runs */
+            runs: number;
+            /** Framed */
+            framed: number;
+            /** Rate */
+            rate: number | null;
+        };
+        /**
+         * FramedRates
+         * @description How many runs ended framed (completed, the subject's centre within the framing
+         *     tolerances of the target at the last step it was seen), real and their sim twins.
+         */
+        FramedRates: {
+            real: components["schemas"]["FramedCount"];
+            sim: components["schemas"]["FramedCount"];
+        };
         /** Health */
         Health: {
             /** Status */
@@ -1756,6 +1781,10 @@ export interface components {
              * Format: date-time
              */
             created_at: string;
+            /** Ready */
+            ready: boolean;
+            /** Readiness */
+            readiness: string;
         };
         /**
          * RobotBackend
@@ -1960,6 +1989,10 @@ export interface components {
             /** Errors */
             errors: components["schemas"]["ErrorTable"][];
             random: components["schemas"]["SuccessRate"];
+            /** Framed X Tolerance */
+            framed_x_tolerance: number;
+            /** Framed Y Tolerance */
+            framed_y_tolerance: number;
         };
         /** SimReal */
         SimReal: {
@@ -1981,12 +2014,16 @@ export interface components {
             runs: number;
             /** Successes */
             successes: number;
+            framed: components["schemas"]["FramedRates"];
             reward: components["schemas"]["SimReal"];
             area: components["schemas"]["MetricComparison"];
             x: components["schemas"]["MetricComparison"];
             y: components["schemas"]["MetricComparison"];
         };
-        /** SuccessRate */
+        /**
+         * SuccessRate
+         * @description The random-start runs: how many completed the shot, and how many were framed.
+         */
         SuccessRate: {
             /** Runs */
             runs: number;
@@ -1994,6 +2031,7 @@ export interface components {
             successes: number;
             /** Rate */
             rate: number | null;
+            framed: components["schemas"]["FramedRates"];
         };
         /**
          * TagMode
@@ -5518,6 +5556,15 @@ export interface operations {
             };
             /** @description Not Found: the path names something that does not exist. */
             404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the robot is offline or busy, does not run the policy's task or control rate, or the policy is not ready (PolicyPublic.readiness says why) and `force` is not true. Nothing is sent to the robot. */
+            409: {
                 headers: {
                     [name: string]: unknown;
                 };

@@ -53,6 +53,9 @@ export type StartRow = Schemas["StartRow"];
 export type ErrorTable = Schemas["ErrorTable"];
 export type ErrorCell = Schemas["ErrorCell"];
 export type SuccessRate = Schemas["SuccessRate"];
+export type FramedCount = Schemas["FramedCount"];
+export type FramedRates = Schemas["FramedRates"];
+export type DeployRequest = Schemas["DeployRequest"];
 
 // -- access (sign-in, API tokens, users) ----------------------------------------------
 export type Me = Schemas["Me"];

@@ -23,6 +23,11 @@ export function PolicyComparison({ policies, onClose }: { policies: readonly Pol
                   <div class="muted small-text">
                     {p.algo} · {p.task} · seed {p.seed}
                   </div>
+                  {!p.ready && (
+                    <div class="status-badge not-ready" title={p.readiness}>
+                      not ready
+                    </div>
+                  )}
                 </th>
               ))}
             </tr>
@@ -35,11 +40,11 @@ export function PolicyComparison({ policies, onClose }: { policies: readonly Pol
                   <th scope="row" title={row.better ? `${row.better} is better` : "no better direction"}>
                     {row.label}
                   </th>
-                  {row.values.map((value, i) => {
+                  {row.cells.map((cell, i) => {
                     const best = row.best.has(i);
                     return (
                       <td key={i} class={`num ${best ? "best" : ""}`} data-best={best ? "true" : undefined}>
-                        {value === null ? "—" : row.format(value)}
+                        {cell}
                       </td>
                     );
                   })}

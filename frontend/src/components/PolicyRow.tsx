@@ -1,8 +1,7 @@
 import { POLICY_FILES, policyFileUrl } from "../api/training";
 import type { Policy } from "../api/types";
-import { pct } from "../training/comparison";
 import { stepsLabel } from "../training/jobRequests";
-import { isEvaluated, metric, onnxParity, outcomesText } from "../training/policyMetrics";
+import { framedText, isEvaluated, metric, onnxParity, outcomesText, pct, warmStart, warmStartText } from "../training/policyMetrics";
 import { compact, num, shortDate } from "./format";
 import { useBlocked } from "../auth/useAuth";
 
@@ -28,6 +27,7 @@ export function PolicyRow({
   const std = metric(m, "std_return");
   const parity = onnxParity(m);
   const evaluated = isEvaluated(m);
+  const warm = warmStart(m);
   // Drawing rollouts changes the 3D view (operator); the SB3 zip is a pickle: admins only.
   const blocked = useBlocked("operator");
   const modelBlocked = useBlocked("admin");
@@ -50,6 +50,24 @@ export function PolicyRow({
         {stepsLabel(policy.total_timesteps)}
       </td>
       <td class="num">{policy.dataset_version_id ?? "—"}</td>
+      <td class="nowrap" data-testid="policy-ready" data-ready={policy.ready ? "true" : "false"} title={policy.readiness || "framed at least 90% of its evaluation shots"}>
+        {policy.ready ? (
+          <span class="ok">ready</span>
+        ) : (
+          <>
+            <span class="status-badge not-ready">not ready</span>
+            <div class="muted small-text">{policy.readiness}</div>
+          </>
+        )}
+      </td>
+      <td class="num" data-testid="policy-framed" title="completed with the subject centred at the end">
+        <strong>{framedText(m)}</strong>
+        {warm && (
+          <div class="muted small-text nowrap" data-testid="policy-warm-start">
+            {warmStartText(warm)}
+          </div>
+        )}
+      </td>
       <td class="num" data-testid="policy-success" title={outcomesText(m)}>
         {success === null ? "—" : pct(success)}
       </td>

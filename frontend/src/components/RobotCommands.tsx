@@ -1,6 +1,7 @@
 import { useEffect, useState } from "preact/hooks";
 import type { Policy, Robot, RunCreate } from "../api/types";
-import { capabilitiesOf, defaultStart, deployablePolicies, whyCannotRun } from "../robot/robots";
+import { capabilitiesOf, defaultStart, deployConfirmation, deployOptionLabel, deployablePolicies, whyCannotRun } from "../robot/robots";
+import { notReadyText } from "../training/policyMetrics";
 import { DeployStatus } from "./RobotTable";
 import { useBlocked } from "../auth/useAuth";
 
@@ -12,27 +13,48 @@ interface DeployProps {
   policies: readonly Policy[] | null;
   policiesError: string | null;
   busy: boolean;
-  onDeploy: (policyId: number) => void;
+  /** `force`: the operator confirmed deploying a policy that is not ready. */
+  onDeploy: (policyId: number, force: boolean) => void;
   onReloadPolicies: () => void;
 }
 
-/** Deploy a policy of the registry that runs the robot's task. */
+/** Deploy a policy of the registry that runs the robot's task; one that is not ready
+ * (PolicyPublic.ready) asks to confirm first, saying why, and only then is sent with `force`. */
 export function RobotDeploy({ robot, policies, policiesError, busy, onDeploy, onReloadPolicies }: DeployProps) {
   const offered = policies ? deployablePolicies(policies, robot) : [];
   const [choice, setChoice] = useState<number | null>(null);
+  // The policy whose deploy waits for the operator's confirmation.
+  const [confirming, setConfirming] = useState<number | null>(null);
   const chosen = offered.some((p) => p.id === choice) ? choice : (offered[0]?.id ?? null);
+  const chosenPolicy = offered.find((p) => p.id === chosen) ?? null;
+  const question = chosenPolicy && confirming === chosenPolicy.id ? deployConfirmation(chosenPolicy) : null;
   const tasks = capabilitiesOf(robot).tasks;
   const blocked = useBlocked("admin");
+  const deployedPolicy = policies?.find((p) => p.id === robot.deployed_policy_id) ?? null;
+  const deployedNotReady = deployedPolicy && notReadyText(deployedPolicy);
+  const press = () => {
+    if (!chosenPolicy) return;
+    if (deployConfirmation(chosenPolicy) === null) onDeploy(chosenPolicy.id, false);
+    else setConfirming(chosenPolicy.id);
+  };
   return (
     <section class="panel robot-deploy">
       <h3>Deploy a policy</h3>
       <div class="row">
         <label>
           policy {tasks.length > 0 && <span class="muted">(task {tasks.join(" or ")})</span>}
-          <select data-testid="deploy-policy" value={chosen ?? ""} disabled={offered.length === 0} onChange={(e) => setChoice(Number(e.currentTarget.value))}>
+          <select
+            data-testid="deploy-policy"
+            value={chosen ?? ""}
+            disabled={offered.length === 0}
+            onChange={(e) => {
+              setChoice(Number(e.currentTarget.value));
+              setConfirming(null);
+            }}
+          >
             {offered.map((p) => (
-              <option key={p.id} value={p.id}>
-                {p.id} · {p.algo} · {p.task} · seed {p.seed}
+              <option key={p.id} value={p.id} data-ready={p.ready ? "true" : "false"}>
+                {deployOptionLabel(p)}
               </option>
             ))}
           </select>
@@ -41,9 +63,9 @@ export function RobotDeploy({ robot, policies, policiesError, busy, onDeploy, on
           type="button"
           class="primary"
           data-testid="deploy-button"
-          disabled={busy || chosen === null || !robot.online || blocked !== null}
+          disabled={busy || chosen === null || !robot.online || blocked !== null || question !== null}
           title={blocked ? `deploying ${blocked}` : robot.online ? undefined : "the robot is offline"}
-          onClick={() => chosen !== null && onDeploy(chosen)}
+          onClick={press}
         >
           Deploy
         </button>
@@ -51,8 +73,40 @@ export function RobotDeploy({ robot, policies, policiesError, busy, onDeploy, on
           Reload
         </button>
       </div>
+      {chosenPolicy && !chosenPolicy.ready && question === null && (
+        <p class="warn small-text" data-testid="deploy-not-ready">
+          Policy {chosenPolicy.id} is {notReadyText(chosenPolicy)}: deploying it asks you to confirm.
+        </p>
+      )}
+      {question && chosenPolicy && (
+        <div class="notice error deploy-confirm" role="alertdialog" aria-label="confirm the deploy" data-testid="deploy-confirm">
+          <p>{question}</p>
+          <div class="row buttons">
+            <button
+              type="button"
+              class="primary"
+              data-testid="deploy-confirm-button"
+              disabled={busy || !robot.online || blocked !== null}
+              onClick={() => {
+                setConfirming(null);
+                onDeploy(chosenPolicy.id, true);
+              }}
+            >
+              Deploy anyway
+            </button>
+            <button type="button" class="small" data-testid="deploy-confirm-cancel" onClick={() => setConfirming(null)}>
+              Cancel
+            </button>
+          </div>
+        </div>
+      )}
       <p class="small-text">
-        Deployed: <span data-testid="deployed-policy">{robot.deployed_policy_id === null ? "none" : `policy ${robot.deployed_policy_id}`}</span>{" "}
+        Deployed: <span data-testid="deployed-policy">{robot.deployed_policy_id === null ? "none" : `policy ${robot.deployed_policy_id}`}</span>
+        {deployedNotReady && (
+          <span class="status-badge not-ready" data-testid="deployed-not-ready" title={deployedPolicy.readiness}>
+            {deployedNotReady}
+          </span>
+        )}{" "}
         · <DeployStatus robot={robot} />
       </p>
       {policiesError && (

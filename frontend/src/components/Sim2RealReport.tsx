@@ -2,7 +2,7 @@ import { useEffect, useState } from "preact/hooks";
 import { errorMessage } from "../api/client";
 import { getSim2RealReport, sim2RealMarkdownUrl } from "../api/robots";
 import type { Policy, Sim2RealReport as Report } from "../api/types";
-import { type ReportTable, errorTables, reportIsEmpty, successText, tableII } from "../robot/reportTables";
+import { type ReportTable, errorTables, framedTable, randomText, reportIsEmpty, tableII } from "../robot/reportTables";
 
 function Table({ table }: { table: ReportTable }) {
   return (
@@ -90,6 +90,7 @@ export function Sim2RealReport({ policies, suggested, reloadKey }: Props) {
             {(policies ?? []).map((p) => (
               <option key={p.id} value={p.id}>
                 {p.id} · {p.algo} · {p.task}
+                {p.ready ? "" : " · not ready"}
               </option>
             ))}
           </select>
@@ -120,12 +121,13 @@ export function Sim2RealReport({ policies, suggested, reloadKey }: Props) {
           <p class="muted" data-testid="report-runs">
             {shown.runs} run{shown.runs === 1 ? "" : "s"} (finished or stopped) of policy {shown.policy_id}.
           </p>
+          <Table table={framedTable(shown)} />
           <Table table={tableII(shown)} />
           {errorTables(shown).map((t) => (
             <Table key={t.id} table={t} />
           ))}
           <p data-testid="report-random">
-            <strong>Random starts:</strong> {successText(shown.random)}
+            <strong>Random starts:</strong> {randomText(shown.random)}
           </p>
         </div>
       )}

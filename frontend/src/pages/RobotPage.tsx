@@ -122,11 +122,12 @@ export function RobotPage() {
       setNotice(`Deleted ${robot.name}.`);
     });
   };
-  const deploy = (robot: Robot, policyId: number) =>
+  const deploy = (robot: Robot, policyId: number, force: boolean) =>
     act(`Could not deploy policy ${policyId} on ${robot.name}`, async () => {
-      const answer = await deployPolicy(robot.id, policyId);
+      const answer = await deployPolicy(robot.id, policyId, force);
       setRobots((list) => list && list.map((r) => (r.id === answer.id ? answer : r)));
-      setNotice(`Deploying policy ${policyId} on ${robot.name}: waiting for the robot to answer…`);
+      const anyway = force ? " (not ready: deployed anyway, as confirmed)" : "";
+      setNotice(`Deploying policy ${policyId} on ${robot.name}${anyway}: waiting for the robot to answer…`);
     });
   const run = (robot: Robot, request: RunCreate) =>
     act(`Could not start a run on ${robot.name}`, async () => {
@@ -194,7 +195,7 @@ export function RobotPage() {
               policies={policies}
               policiesError={policiesError}
               busy={busy}
-              onDeploy={(id) => void deploy(selected, id)}
+              onDeploy={(id, force) => void deploy(selected, id, force)}
               onReloadPolicies={() => void loadPolicies()}
             />
             <RobotRun key={`run-${selected.id}`} robot={selected} busy={busy} onRun={(r) => void run(selected, r)} />

@@ -1,7 +1,7 @@
 // The sim-to-real report (GET /api/policies/{id}/sim2real, app/sim2real.py) as the paper's
 // Tables II-V, cell by cell. The text is the server's Markdown's (`to_markdown`), so the
 // page and the downloaded tables read the same.
-import type { ErrorCell, Sim2RealReport, SuccessRate } from "../api/types";
+import type { ErrorCell, FramedCount, Sim2RealReport, SuccessRate } from "../api/types";
 
 /** A cell without a value: no run from that start, or an undefined SRCC. */
 export const MISSING = "n/a";
@@ -43,7 +43,7 @@ export function startLabel(start: string, position: string): string {
 
 /** Table II: per canonical start, sim vs real reward, final area, x and y, and each one's SRCC. */
 export function tableII(report: Sim2RealReport): ReportTable {
-  const header = ["Start", "Runs", "Successes", "sim", "real"];
+  const header = ["Start", "Runs", "Completed", "sim", "real"];
   for (let i = 0; i < METRICS.length; i++) header.push("sim", "real", "SRCC");
   return {
     id: "table-ii",
@@ -84,10 +84,39 @@ export function errorTables(report: Sim2RealReport): ReportTable[] {
   });
 }
 
-/** "52 of 75 runs completed the shot (69.3%)." */
-export function successText(random: SuccessRate): string {
-  const rate = random.rate === null ? MISSING : `${(100 * random.rate).toFixed(1)}%`;
-  return `${random.successes} of ${random.runs} runs completed the shot (${rate}).`;
+const percent = (rate: number | null) => (rate === null ? MISSING : `${(100 * rate).toFixed(1)}%`);
+
+/** "2 / 3 (66.7%)": framed runs of those counted; n/a without runs. */
+export function framedCell(count: FramedCount): string {
+  return count.rate === null ? MISSING : `${count.framed} / ${count.runs} (${percent(count.rate)})`;
+}
+
+const completedCell = (successes: number, runs: number) => (runs === 0 ? MISSING : `${successes} / ${runs}`);
+
+/** The framed shots, per canonical start and over the random starts: the report's headline. */
+export function framedTable(report: Sim2RealReport): ReportTable {
+  const target = (metric: string) => report.errors.find((t) => t.metric === metric)?.target;
+  const rows = report.starts.map((row) => ({ label: startLabel(row.start, row.position), runs: row.runs, successes: row.successes, framed: row.framed }));
+  rows.push({ label: "Random", runs: report.random.runs, successes: report.random.successes, framed: report.random.framed });
+  return {
+    id: "table-framed",
+    title: "Framed shots",
+    caption:
+      `Runs that completed the shot with the subject's centre within ${report.framed_x_tolerance} of x ${target("x") ?? 60} ` +
+      `and ${report.framed_y_tolerance} of y ${target("y") ?? 40} (frame units) at the last step it was seen; sim: each ` +
+      "run's sim twin. Completed: the runs that completed the shot, framed or not.",
+    header: ["Start", "Runs", "Framed real", "Framed sim", "Completed real"],
+    rows: rows.map((r) => [r.label, String(r.runs), framedCell(r.framed.real), framedCell(r.framed.sim), completedCell(r.successes, r.runs)]),
+  };
+}
+
+/** "30 of 75 runs were framed (40.0%); 52 of 75 runs completed the shot (69.3%)." (the server's `random_text`). */
+export function randomText(random: SuccessRate): string {
+  const framed = random.framed.real;
+  return (
+    `${framed.framed} of ${framed.runs} runs were framed (${percent(framed.rate)}); ` +
+    `${random.successes} of ${random.runs} runs completed the shot (${percent(random.rate)}).`
+  );
 }
 
 /** Nothing to tabulate: the policy has no run that ran to an outcome. */

@@ -1,6 +1,17 @@
 import { describe, expect, it } from "vitest";
 import type { Policy } from "../api/types";
-import { agentCommand, capabilitiesOf, defaultStart, deployablePolicies, heardAgo, shellQuote, whyCannotRun, withLiveStatus } from "./robots";
+import {
+  agentCommand,
+  capabilitiesOf,
+  defaultStart,
+  deployConfirmation,
+  deployOptionLabel,
+  deployablePolicies,
+  heardAgo,
+  shellQuote,
+  whyCannotRun,
+  withLiveStatus,
+} from "./robots";
 
 const policy = (id: number, task: string) => ({ id, task, algo: "ppo" }) as Policy;
 const TWIN = { tasks: ["base"], control_hz: 30, starts: ["P1", "P2", "P3", "random"] };
@@ -33,6 +44,22 @@ describe("capabilities", () => {
     expect(deployablePolicies(policies, { capabilities: {} })).toEqual([]);
     expect(defaultStart(TWIN.starts)).toBe("P3");
     expect(defaultStart(["here"])).toBe("here");
+  });
+});
+
+describe("deploying a policy that is not ready", () => {
+  const weak = { id: 5, algo: "gail", task: "base", seed: 1, metrics: { overall: { framed_rate: 0.4 } }, ready: false, readiness: "frames 40% of evaluation shots, below 90%" };
+  const good = { ...weak, id: 6, metrics: { overall: { framed_rate: 0.95 } }, ready: true, readiness: "" };
+
+  it("marks it in the picker with the reason, a ready one with its framed rate only", () => {
+    expect(deployOptionLabel(weak)).toBe("5 · gail · base · seed 1 · not ready: frames 40% of evaluation shots, below 90%");
+    expect(deployOptionLabel(good)).toBe("6 · gail · base · seed 1 · framed 95%");
+    expect(deployOptionLabel({ ...weak, metrics: {}, readiness: "not evaluated" })).toBe("5 · gail · base · seed 1 · not ready: not evaluated");
+  });
+
+  it("asks to confirm it first, saying why; a ready one deploys at once", () => {
+    expect(deployConfirmation(weak)).toBe("Policy 5 is not ready: frames 40% of evaluation shots, below 90%. Deploy it anyway?");
+    expect(deployConfirmation(good)).toBeNull();
   });
 });
 

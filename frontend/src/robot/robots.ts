@@ -1,6 +1,7 @@
 // Pure helpers of the Robot page: what a robot said it can do, which policies it can run,
 // how it shows in the list, and the command that starts its agent.
 import type { Policy, Robot } from "../api/types";
+import { framedText, notReadyText } from "../training/policyMetrics";
 
 export interface Capabilities {
   /** The tasks it runs (base, full): a policy of another task is refused. */
@@ -27,6 +28,28 @@ export function capabilitiesOf(robot: Pick<Robot, "capabilities">): Capabilities
 export function deployablePolicies(policies: readonly Policy[], robot: Pick<Robot, "capabilities">): Policy[] {
   const tasks = new Set(capabilitiesOf(robot).tasks);
   return policies.filter((p) => tasks.has(p.task)).sort((a, b) => b.id - a.id);
+}
+
+/** A policy in the deploy picker: "5 · gail · base · seed 0 · framed 95%", and when it is
+ * not ready "… · not ready: frames 40% of evaluation shots, below 90%" (the reason says the
+ * framed rate, where there is one). */
+export function deployOptionLabel(policy: Pick<Policy, "id" | "algo" | "task" | "seed" | "metrics" | "ready" | "readiness">): string {
+  const parts = [String(policy.id), policy.algo, policy.task, `seed ${policy.seed}`];
+  const notReady = notReadyText(policy);
+  if (notReady) parts.push(notReady);
+  else parts.push(`framed ${framedText(policy.metrics)}`);
+  return parts.join(" · ");
+}
+
+/**
+ * What pressing Deploy does with this policy: send it, or first ask to confirm (a policy
+ * that is not ready), saying why. The server refuses a not-ready policy without `force`
+ * (409), so the page asks before it sends `force: true`.
+ */
+export function deployConfirmation(policy: Pick<Policy, "id" | "ready" | "readiness">): string | null {
+  if (policy.ready) return null;
+  const why = policy.readiness || "it is not ready";
+  return `Policy ${policy.id} is not ready: ${why}. Deploy it anyway?`;
 }
 
 /** The start preselected for a run: P3 (the paper's centre start) when offered, else the first. */

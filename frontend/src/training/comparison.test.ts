@@ -1,10 +1,12 @@
 import { describe, expect, it } from "vitest";
 import type { Policy } from "../api/types";
 import { bestIndices, comparisonRows } from "./comparison";
-import { metric, onnxParity, outcomesText } from "./policyMetrics";
+import { framedText, metric, notReadyText, onnxParity, outcomesText, warmStart, warmStartText } from "./policyMetrics";
 
 function policy(id: number, overall: Record<string, unknown> | null, byStart: Record<string, unknown> = {}, extra = {}): Policy {
   return {
+    ready: false,
+    readiness: "frames 40% of evaluation shots, below 90%",
     id,
     algo: "gail",
     task: "base",
@@ -38,22 +40,37 @@ describe("bestIndices", () => {
 describe("comparisonRows", () => {
   const a = policy(
     1,
-    { success_rate: 0.8, mean_return: 10, std_return: 1, mean_final_area_error: 0.5, mean_jerk: 900 },
-    { left: { success_rate: 0.7, mean_return: 9 }, random: { success_rate: 0.9, mean_return: 11 } },
-    { onnx_parity_max_abs_error: 3e-7 },
+    { framed_rate: 0.4, success_rate: 0.8, mean_return: 10, std_return: 1, mean_final_area_error: 0.5, mean_jerk: 900 },
+    { left: { framed_rate: 0.5, success_rate: 0.7, mean_return: 9 }, random: { success_rate: 0.9, mean_return: 11 } },
+    { onnx_parity_max_abs_error: 3e-7, warm_start: { epochs: 10, framed_rate: 0.3, success_rate: 0.7 } },
   );
   const b = policy(
     2,
-    { success_rate: 0.6, mean_return: 12, std_return: 4, mean_final_area_error: 0.2, mean_jerk: 1200 },
-    { left: { success_rate: 0.9, mean_return: 8 } },
+    { framed_rate: 0.95, success_rate: 0.6, mean_return: 12, std_return: 4, mean_final_area_error: 0.2, mean_jerk: 1200 },
+    { left: { framed_rate: 0.9, success_rate: 0.9, mean_return: 8 } },
     { onnx_parity_max_abs_error: 1e-6 },
   );
-  const rows = Object.fromEntries(comparisonRows([a, b, policy(3, null)]).map((r) => [r.id, r]));
+  // Evaluated by an older worker (no framed_rate), and not evaluated at all.
+  const old = policy(4, { success_rate: 1, mean_return: 20 }, { left: { success_rate: 1 } });
+  const rows = Object.fromEntries(comparisonRows([a, b, policy(3, null), old]).map((r) => [r.id, r]));
+
+  it("leads with the framed rate, completed beside it, and never reads a missing framed rate as 0", () => {
+    const ids = comparisonRows([a]).map((r) => r.id);
+    expect(ids.slice(0, 2)).toEqual(["framed_rate", "success_rate"]);
+    expect(rows["framed_rate"]!.label).toBe("framed");
+    expect(rows["success_rate"]!.label).toBe("completed");
+    expect(rows["framed_rate"]!.cells).toEqual(["40%", "95%", "—", "not measured"]);
+    expect([...rows["framed_rate"]!.best]).toEqual([1]);
+    expect(rows["left.framed_rate"]!.cells).toEqual(["50%", "90%", "—", "not measured"]);
+    expect(rows["random.framed_rate"]!.cells).toEqual(["not measured", "—", "—", "—"]); // b has no random group
+    expect(rows["warm_start.framed_rate"]!.cells).toEqual(["30%", "—", "—", "—"]);
+    expect([...rows["warm_start.framed_rate"]!.best]).toEqual([]);
+  });
 
   it("has a column per policy and the best per row", () => {
-    expect(rows["success_rate"]!.values).toEqual([0.8, 0.6, null]);
-    expect([...rows["success_rate"]!.best]).toEqual([0]);
-    expect([...rows["mean_return"]!.best]).toEqual([1]);
+    expect(rows["success_rate"]!.values).toEqual([0.8, 0.6, null, 1]);
+    expect([...rows["success_rate"]!.best]).toEqual([3]);
+    expect([...rows["mean_return"]!.best]).toEqual([3]);
     expect([...rows["mean_final_area_error"]!.best]).toEqual([1]);
     expect([...rows["mean_jerk"]!.best]).toEqual([0]);
     expect([...rows["onnx_parity"]!.best]).toEqual([0]);
@@ -61,10 +78,10 @@ describe("comparisonRows", () => {
   });
 
   it("compares per start group: left, centre, right, random", () => {
-    expect(rows["left.success_rate"]!.values).toEqual([0.7, 0.9, null]);
-    expect([...rows["left.success_rate"]!.best]).toEqual([1]);
+    expect(rows["left.success_rate"]!.values).toEqual([0.7, 0.9, null, 1]);
+    expect([...rows["left.success_rate"]!.best]).toEqual([3]);
     expect([...rows["left.mean_return"]!.best]).toEqual([0]);
-    expect(rows["centre.success_rate"]!.values).toEqual([null, null, null]);
+    expect(rows["centre.success_rate"]!.values).toEqual([null, null, null, null]);
     expect([...rows["random.mean_return"]!.best]).toEqual([]); // one value only
     const groups = comparisonRows([a]).flatMap((r) => (r.group ? [r.group] : []));
     expect([...new Set(groups)]).toEqual(["left", "centre", "right", "random"]);
@@ -80,5 +97,30 @@ describe("policyMetrics", () => {
     expect(metric({}, "mean_return")).toBeNull();
     expect(onnxParity(p.metrics)).toBeNull();
     expect(outcomesText(p.metrics)).toBe("timeout 9, success 3");
+  });
+
+  it("shows the framed rate, 'not measured' where an older evaluation has none, '—' unevaluated", () => {
+    expect(framedText(policy(1, { framed_rate: 0.4 }).metrics)).toBe("40%");
+    expect(framedText(policy(1, { framed_rate: 0 }).metrics)).toBe("0%");
+    expect(framedText(policy(1, { success_rate: 1 }).metrics)).toBe("not measured");
+    expect(framedText(policy(1, null).metrics)).toBe("—");
+    expect(framedText(policy(1, { framed_rate: 1 }, { left: { framed_rate: 0.5 } }).metrics, "left")).toBe("50%");
+  });
+
+  it("reads the warm start's own evaluation", () => {
+    const warm = warmStart({ warm_start: { epochs: 10, framed_rate: 0.3, success_rate: 0.75, mean_return: 12 } });
+    expect(warm).toEqual({ epochs: 10, framedRate: 0.3, successRate: 0.75, meanReturn: 12 });
+    expect(warmStartText(warm!)).toBe("warm start alone (10 epochs of BC): framed 30%, completed 75%");
+    expect(warmStartText({ epochs: null, framedRate: null, successRate: null, meanReturn: null })).toBe("warm start alone: framed not measured");
+    expect(warmStart({})).toBeNull();
+    expect(warmStart({ warm_start: [1] })).toBeNull();
+  });
+
+  it("says why a policy is not ready, and nothing for a ready one", () => {
+    expect(notReadyText({ ready: false, readiness: "frames 40% of evaluation shots, below 90%" })).toBe(
+      "not ready: frames 40% of evaluation shots, below 90%",
+    );
+    expect(notReadyText({ ready: false, readiness: "" })).toBe("not ready");
+    expect(notReadyText({ ready: true, readiness: "" })).toBeNull();
   });
 });

@@ -2,7 +2,7 @@
 // the best value of each row marked.
 import { compact, num } from "../components/format";
 import type { Policy } from "../api/types";
-import { START_GROUPS, type StartGroup, metric, onnxParity } from "./policyMetrics";
+import { START_GROUPS, type StartGroup, metric, onnxParity, pct, summary, warmStart } from "./policyMetrics";
 
 /** Which way is better; null: a row with no "best" (spread, episode length). */
 export type Better = "higher" | "lower" | null;
@@ -13,18 +13,28 @@ export interface ComparisonRowSpec {
   better: Better;
   read: (policy: Policy) => number | null;
   format: (value: number) => string;
+  /** What a missing value reads as (default "—"): a framed rate an older evaluation never measured is "not measured", not 0. */
+  missing?: (policy: Policy) => string;
   /** Rows of one start group are set apart under the group's heading. */
   group?: StartGroup;
 }
 
 export interface ComparisonRow extends ComparisonRowSpec {
   values: (number | null)[];
+  /** Each column's text: the value formatted, or what its absence reads as. */
+  cells: string[];
   /** Column indices of the best value (ties: all of them); empty when nothing to compare. */
   best: ReadonlySet<number>;
 }
 
-export const pct = (value: number) => `${Math.round(value * 100)}%`;
 const fixed = (value: number) => num(value, 2);
+const DASH = "—";
+
+/** A framed rate that is missing from an evaluation that exists was never measured (an older worker). */
+const notMeasured =
+  (group?: StartGroup) =>
+  (policy: Policy): string =>
+    summary(policy.metrics, group) !== null ? "not measured" : DASH;
 
 /**
  * The columns holding the best value: the highest or lowest, ties included. Missing
@@ -45,7 +55,15 @@ export function bestIndices(values: readonly (number | null)[], better: Better):
 }
 
 const OVERALL_ROWS: ComparisonRowSpec[] = [
-  { id: "success_rate", label: "success rate", better: "higher", read: (p) => metric(p.metrics, "success_rate"), format: pct },
+  {
+    id: "framed_rate",
+    label: "framed",
+    better: "higher",
+    read: (p) => metric(p.metrics, "framed_rate"),
+    format: pct,
+    missing: notMeasured(),
+  },
+  { id: "success_rate", label: "completed", better: "higher", read: (p) => metric(p.metrics, "success_rate"), format: pct },
   { id: "mean_return", label: "mean return", better: "higher", read: (p) => metric(p.metrics, "mean_return"), format: fixed },
   { id: "std_return", label: "return std", better: null, read: (p) => metric(p.metrics, "std_return"), format: fixed },
   {
@@ -57,15 +75,33 @@ const OVERALL_ROWS: ComparisonRowSpec[] = [
   },
   { id: "mean_final_x_error", label: "final x error", better: "lower", read: (p) => metric(p.metrics, "mean_final_x_error"), format: fixed },
   { id: "mean_final_y_error", label: "final y error", better: "lower", read: (p) => metric(p.metrics, "mean_final_y_error"), format: fixed },
+  {
+    id: "mean_final_second_framing_error",
+    label: "last second's framing error",
+    better: "lower",
+    read: (p) => metric(p.metrics, "mean_final_second_framing_error"),
+    format: fixed,
+  },
   { id: "mean_jerk", label: "jerk", better: "lower", read: (p) => metric(p.metrics, "mean_jerk"), format: compact },
   { id: "mean_length", label: "episode length", better: null, read: (p) => metric(p.metrics, "mean_length"), format: (v) => num(v, 0) },
   { id: "onnx_parity", label: "ONNX parity", better: "lower", read: (p) => onnxParity(p.metrics), format: (v) => v.toExponential(1) },
+  // The ablation: what BC's warm start framed alone, before any GAIL step (no "best": it is not the policy's own figure).
+  { id: "warm_start.framed_rate", label: "warm start alone: framed", better: null, read: (p) => warmStart(p.metrics)?.framedRate ?? null, format: pct },
 ];
 
 const GROUP_ROWS: ComparisonRowSpec[] = START_GROUPS.flatMap((group): ComparisonRowSpec[] => [
   {
+    id: `${group}.framed_rate`,
+    label: `${group}: framed`,
+    better: "higher",
+    read: (p) => metric(p.metrics, "framed_rate", group),
+    format: pct,
+    missing: notMeasured(group),
+    group,
+  },
+  {
     id: `${group}.success_rate`,
-    label: `${group}: success`,
+    label: `${group}: completed`,
     better: "higher",
     read: (p) => metric(p.metrics, "success_rate", group),
     format: pct,
@@ -86,6 +122,7 @@ export const COMPARISON_ROWS: readonly ComparisonRowSpec[] = [...OVERALL_ROWS, .
 export function comparisonRows(policies: readonly Policy[], specs: readonly ComparisonRowSpec[] = COMPARISON_ROWS): ComparisonRow[] {
   return specs.map((spec) => {
     const values = policies.map((p) => spec.read(p));
-    return { ...spec, values, best: bestIndices(values, spec.better) };
+    const cells = values.map((value, i) => (value !== null ? spec.format(value) : (spec.missing?.(policies[i]!) ?? DASH)));
+    return { ...spec, values, cells, best: bestIndices(values, spec.better) };
   });
 }

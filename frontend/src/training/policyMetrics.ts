@@ -1,6 +1,8 @@
 // Reading a policy's evaluation (PolicyPublic.metrics, free-form JSON in the spec):
-// `overall` and `by_start[group]` hold worker.evaluation's summaries. Anything missing
-// or of the wrong type reads as null (a policy evaluated by an older worker, say).
+// `overall` and `by_start[group]` hold worker.evaluation's summaries, `warm_start` the
+// BC warm start's own (GAIL). Anything missing or of the wrong type reads as null (a
+// policy evaluated by an older worker, say: it has no `framed_rate`). Whether a policy is
+// ready to deploy is the server's word (PolicyPublic.ready and .readiness, app.policies).
 import type { Policy } from "../api/types";
 
 export const START_GROUPS = ["left", "centre", "right", "random"] as const;
@@ -8,7 +10,11 @@ export type StartGroup = (typeof START_GROUPS)[number];
 
 /** The numeric fields of a summary the UI shows. */
 export type SummaryKey =
+  /** Completed with the subject centred at the end: the headline figure. */
+  | "framed_rate"
+  /** Completed the shot, framed or not ("completed" in the UI). */
   | "success_rate"
+  | "mean_final_second_framing_error"
   | "mean_return"
   | "std_return"
   | "mean_final_area_error"
@@ -55,4 +61,51 @@ export function outcomesText(metrics: Policy["metrics"], group?: StartGroup): st
 /** Evaluated at all: a policy whose worker died mid-evaluation has `{}`. */
 export function isEvaluated(metrics: Policy["metrics"]): boolean {
   return summary(metrics) !== null;
+}
+
+/** Percent, rounded: "40%". */
+export const pct = (value: number) => `${Math.round(value * 100)}%`;
+
+/**
+ * The framed rate as the table shows it: "40%"; "not measured" for a policy evaluated
+ * before framed shots were scored (never 0%: it was not measured, not zero); "—" for a
+ * policy not evaluated at all.
+ */
+export function framedText(metrics: Policy["metrics"], group?: StartGroup): string {
+  const rate = metric(metrics, "framed_rate", group);
+  if (rate !== null) return pct(rate);
+  return summary(metrics, group) !== null ? "not measured" : "—";
+}
+
+/** The BC warm start's own evaluation (GAIL with `bc_warm_start_epochs`), if it was measured. */
+export interface WarmStart {
+  epochs: number | null;
+  framedRate: number | null;
+  successRate: number | null;
+  meanReturn: number | null;
+}
+
+export function warmStart(metrics: Policy["metrics"]): WarmStart | null {
+  const warm = record(metrics["warm_start"]);
+  if (!warm) return null;
+  return {
+    epochs: finite(warm["epochs"]),
+    framedRate: finite(warm["framed_rate"]),
+    successRate: finite(warm["success_rate"]),
+    meanReturn: finite(warm["mean_return"]),
+  };
+}
+
+/** "warm start alone (10 epochs of BC): framed 30%, completed 80%". */
+export function warmStartText(warm: WarmStart): string {
+  const epochs = warm.epochs === null ? "" : ` (${warm.epochs} epoch${warm.epochs === 1 ? "" : "s"} of BC)`;
+  const framed = warm.framedRate === null ? "not measured" : pct(warm.framedRate);
+  const completed = warm.successRate === null ? "" : `, completed ${pct(warm.successRate)}`;
+  return `warm start alone${epochs}: framed ${framed}${completed}`;
+}
+
+/** "not ready: frames 40% of evaluation shots, below 90%"; null for a ready policy. */
+export function notReadyText(policy: Pick<Policy, "ready" | "readiness">): string | null {
+  if (policy.ready) return null;
+  return policy.readiness ? `not ready: ${policy.readiness}` : "not ready";
 }

@@ -92,7 +92,8 @@ def add_policy(studio: StudioServer, folder: Path, task: str = "base") -> int:
     local = Studio(Settings(data_dir=studio.data_dir))
     try:
         registry = PolicyRegistry(local.db)
-        policy = registry.create(algo="ppo", task=task)
+        # Metrics that make it ready to deploy (framed at least 90%: app.policies.readiness).
+        policy = registry.create(algo="ppo", task=task, metrics={"overall": {"framed_rate": 1.0}})
         assert policy.id is not None
         target = registry.folder(policy.id)
         target.mkdir(parents=True)
