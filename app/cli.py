@@ -393,10 +393,25 @@ def _add_training(commands: argparse._SubParsersAction) -> None:
     paper.add_argument("--seeds", type=_positive_int, default=3)
     paper.add_argument("--demos", type=_positive_int, default=25, help="demos per diversity level")
     paper.add_argument("--algos", default="gail,ppo,bc,td3")
+    paper.add_argument(
+        "--diversity", default="low,moderate,high", help="GAIL's diversity levels (Table I's row is high)"
+    )
+    paper.add_argument(
+        "--preset",
+        choices=("quick", "paper"),
+        help="every run is the Train page's one-click preset (its budget instead of --steps)",
+    )
     paper.add_argument("--eval-episodes", type=_positive_int, default=100)
     paper.add_argument("--workers", type=_positive_int, default=2)
     paper.add_argument(
         "--set", action="append", default=[], metavar="FIELD=JSON", help="TrainConfig fields for every run"
+    )
+    paper.add_argument(
+        "--set-for",
+        action="append",
+        default=[],
+        metavar="ALGO:FIELD=JSON",
+        help="a TrainConfig field for one algorithm's runs only (td3:total_timesteps=100000)",
     )
     paper.add_argument("--out", required=True, help="folder for the library, the table and the figures")
     paper.add_argument(
@@ -422,6 +437,14 @@ def _add_training(commands: argparse._SubParsersAction) -> None:
     sim2real.add_argument("--seed", type=int, default=0)
     sim2real.add_argument("--out", type=Path, required=True)
     sim2real.set_defaults(handler=_run_experiment_sim2real)
+    robustness = kinds.add_parser(
+        "robustness", help="policies beyond their training: farther, wider starts, heading noise, bullet physics"
+    )
+    robustness.add_argument("--data", type=Path, required=True, help="the data folder whose registry holds them")
+    robustness.add_argument("--policies", required=True, help="policy ids, comma-separated")
+    robustness.add_argument("--bullet-episodes", type=_positive_int, default=20, help="episodes on bullet (slow)")
+    robustness.add_argument("--out", type=Path, required=True, help="the Markdown table (the JSON goes beside it)")
+    robustness.set_defaults(handler=_run_experiment_robustness)
 
 
 def _config_overrides(pairs: list[str]) -> dict[str, Any]:
@@ -435,6 +458,16 @@ def _config_overrides(pairs: list[str]) -> dict[str, Any]:
         except json.JSONDecodeError:
             overrides[name] = value
     return overrides
+
+
+def _algo_overrides(pairs: list[str]) -> dict[str, dict[str, Any]]:
+    by_algo: dict[str, dict[str, Any]] = {}
+    for pair in pairs:
+        algo, _, setting = pair.partition(":")
+        if not algo or not setting:
+            raise ValueError(f"--set-for takes ALGO:FIELD=JSON, got {pair!r}")
+        by_algo.setdefault(algo, {}).update(_config_overrides([setting]))
+    return by_algo
 
 
 def _run_train(args: argparse.Namespace) -> int:
@@ -508,8 +541,11 @@ def _run_experiment_paper(args: argparse.Namespace) -> int:
         seeds=args.seeds,
         demos_per_level=args.demos,
         algos=tuple(a.strip() for a in args.algos.split(",") if a.strip()),
+        diversity=tuple(d.strip() for d in args.diversity.split(",") if d.strip()),
         eval_episodes=args.eval_episodes,
         train_overrides=_config_overrides(args.set),
+        algo_overrides=_algo_overrides(args.set_for),
+        preset=args.preset,
     )
     ray = (
         RaySweepConfig(address=args.ray, cpus_per_trial=args.ray_cpus, ship_code=args.ray_ship_code)
@@ -523,6 +559,18 @@ def _run_experiment_paper(args: argparse.Namespace) -> int:
         print(f"dolly experiment paper: error: {error}", file=sys.stderr)
         return 2
     print(f"wrote {report}")
+    return 0
+
+
+def _run_experiment_robustness(args: argparse.Namespace) -> int:
+    from worker.robustness import robustness_report
+
+    try:
+        ids = [int(part) for part in args.policies.split(",") if part.strip()]
+    except ValueError:
+        print(f"dolly experiment robustness: error: --policies takes ids, got {args.policies!r}", file=sys.stderr)
+        return 2
+    print(f"wrote {robustness_report(args.data, ids, args.out, args.bullet_episodes)}")
     return 0
 
 

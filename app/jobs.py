@@ -50,7 +50,8 @@ class JobRequest(BaseModel):
     total_timesteps: int | None = Field(default=None, ge=1, le=100_000_000)
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     preset: Literal["quick", "paper"] | None = None
-    """quick: 50k steps; paper: 1M steps (the paper runs three seeds)."""
+    """quick: 200k steps; paper: 1M steps (the paper runs three seeds). GAIL frames every shot at
+    both in both tasks (docs/results.md)."""
     config: dict[str, Any] = Field(default_factory=dict)
     """The kind's config, at most 64 KiB of JSON. train: any other field of
     worker.config.TrainConfig (nested ones as objects); eval: `eval`, `dynamics`,

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS, FramingTargets
+from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS, FramingTargets, TaskConfig
 from robot.envs.dolly_in import DollyInEnv
 from robot.framing import FRAME_AREA_UNITS
 from robot.metrics import mean_squared_jerk
@@ -187,11 +187,12 @@ def run_episodes(
     episodes: Sequence[tuple[str, int]],
     max_steps: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    config: TaskConfig | None = None,
 ) -> list[EpisodeResult]:
     """Every episode of `episodes` ((start spec, seed) pairs) at once, on one batch of the
     kinematic dynamics and the analytic sensor (robot.envs.batch): what `run_episode`
-    gives one episode after another on `DollyInEnv(task)` with those seeds and starts, in
-    the time of the longest one. The policy acts on all the observations at once (a
+    gives one episode after another on `DollyInEnv(task, config=config)` with those seeds
+    and starts, in the time of the longest one. The policy acts on all the observations at once (a
     robot whose episode has ended stands still; its actions are ignored), so a policy
     with random draws of its own (the scripted expert's operator) draws in another order
     than it would episode by episode. `progress(done, total)` is called after every step
@@ -205,7 +206,7 @@ def run_episodes(
             if progress is not None:
                 progress(first + done, len(episodes))
 
-        results += _run_batch(policy, task, chunk, max_steps, chunk_progress)
+        results += _run_batch(policy, task, chunk, max_steps, chunk_progress, config)
     return results
 
 
@@ -215,11 +216,12 @@ def _run_batch(
     episodes: Sequence[tuple[str, int]],
     max_steps: int | None,
     progress: Callable[[int, int], None],
+    config: TaskConfig | None = None,
 ) -> list[EpisodeResult]:
     from robot.envs.batch import OUTCOMES, DollyInBatch
 
     count = len(episodes)
-    batch = DollyInBatch(count, task=task, max_steps=max_steps)
+    batch = DollyInBatch(count, task=task, max_steps=max_steps, config=config)
     for index, (start, seed) in enumerate(episodes):
         batch.reset_one(index, seed=seed, start=start)
     observations = batch.observations().copy()

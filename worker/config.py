@@ -86,33 +86,61 @@ class PPOConfig:
     ent_coef: Coefficient = 0.0
     vf_coef: Coefficient = 0.5
     max_grad_norm: Coefficient = 0.5
+    target_kl: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] | None = None
+    """Stop a round's epochs early once the policy's KL from the rollout's passes 1.5x
+    this (SB3's `target_kl`); None: every epoch runs."""
     net_arch: NetArch = (64, 64)
     """Hidden layers of the policy and value networks."""
 
 
 @dataclass(frozen=True)
 class GAILConfig:
-    """The discriminator side of GAIL (imitation's `GAIL` with a `BasicRewardNet`)."""
+    """The discriminator side of GAIL (imitation's `GAIL` with a `BasicRewardNet`), and
+    what the generator trains on. The defaults are the measured ones of docs/training.md
+    ("GAIL's defaults"): every one of them is needed for Full control on every seed."""
 
     __pydantic_config__ = STRICT
 
     demo_batch_size: Count = 512
     """Expert transitions per discriminator update."""
-    n_disc_updates_per_round: Count = 4
+    n_disc_updates_per_round: Count = 16
+    """Discriminator updates after each round of 2,048 generator steps. With 4 (and the
+    paper's 1e-4) it stayed near chance for 100k steps, and its noise wrecked a warm start."""
     gen_replay_buffer_capacity: BufferSize = 4096
     """Generator transitions the discriminator samples from (two rounds' worth)."""
-    disc_learning_rate: LearningRate = 1e-4
+    disc_learning_rate: LearningRate = 1e-3
+    """Adam's default (imitation's too); the paper's 1e-4 is the generator's."""
     reward_net_arch: NetArch = (32, 32)
+    disc_inputs: Annotated[str, _one_of("obs_action", "obs", "scene")] = "obs_action"
+    """What the discriminator sees: "obs_action" (imitation's default), "obs" (no action) or
+    "scene" (the observation without the previous action, no action). See
+    worker.algorithms.discriminator."""
     generator_reward: Annotated[str, _one_of("logit", "softplus")] = "logit"
     """What the generator is paid: "logit" (log D - log(1 - D)) or "softplus" (imitation's
     -log(1 - D)). See worker.algorithms.gail.LogitRewardGAIL."""
-    episode_ends: Annotated[str, _one_of("truncate", "truncate_success", "terminate")] = "truncate"
+    episode_ends: Annotated[str, _one_of("truncate", "truncate_success", "terminate")] = "truncate_success"
     """How an episode's end reaches the generator: "truncate" (every end; PPO bootstraps the
     final state's value), "truncate_success" (only a completed shot) or "terminate"
     (imitation's usual). See worker.algorithms.horizon."""
-    bc_warm_start_epochs: Annotated[int, Field(ge=0, le=100_000)] = 0
-    """Epochs of BC on the demos before GAIL starts (0: none). imitation#582 reports GAIL
-    below BC without a warm start on some tasks."""
+    failures: Annotated[str, _one_of("as_ended", "absorbing")] = "absorbing"
+    """What a failed shot costs the generator: "as_ended" (what `episode_ends` makes of
+    it) or "absorbing" (its last reward, at most 0, for ever after:
+    worker.algorithms.horizon.FailureIsAbsorbingVec). Absorbing needs failures to end as
+    terminations (`episode_ends` "truncate_success" or "terminate")."""
+    bc_warm_start_epochs: Annotated[int, Field(ge=0, le=100_000)] = 10
+    """Epochs of BC on the demos into the generator's policy before GAIL starts (0: none);
+    the job also evaluates the warm start alone (`metrics["warm_start"]`, the ablation)."""
+    actuator_offset: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.05
+    """Each generator episode's actions get a constant offset drawn in [-this, this] per
+    channel (worker.algorithms.perturbation), so the policy learns to correct drift; 0:
+    none. The evaluation is never perturbed."""
+
+    def __post_init__(self) -> None:
+        if self.failures == "absorbing" and self.episode_ends == "truncate":
+            raise ValueError(
+                'gail.failures "absorbing" needs failures to end as terminations: set gail.episode_ends to '
+                '"truncate_success" or "terminate", or gail.failures to "as_ended"'
+            )
 
 
 @dataclass(frozen=True)
@@ -277,7 +305,7 @@ def validate_train_config(data: dict[str, Any]) -> TrainConfig:
 
 
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
-    "quick": {"total_timesteps": 50_000},
+    "quick": {"total_timesteps": 200_000},
     "paper": {"total_timesteps": 1_000_000},
 }
 """The UI's one-click presets (the paper's runs three seeds of these)."""

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from robot.config import TaskConfig
 from robot.evaluation import EpisodeResult, PolicyCallable, run_episode, run_episodes, summarize
 from robot.starts import CANONICAL_STARTS
 from worker.config import EvalConfig
@@ -43,18 +44,20 @@ def evaluate(
     config: EvalConfig | None = None,
     dynamics: str = "kinematic",
     progress: Callable[[int, int], None] | None = None,
+    task_config: TaskConfig | None = None,
 ) -> dict[str, Any]:
     """The evaluation metrics: overall and per start group (left, centre, right, random).
 
     On the kinematic dynamics every episode runs at once on the batched env
     (`robot.evaluation.run_episodes`, one policy for them all: 100 episodes in about a
-    second); on bullet they run one by one, each with a policy of its own."""
+    second); on bullet they run one by one, each with a policy of its own. `task_config`
+    replaces the task's configuration (other starts, for the robustness evaluations)."""
     config = config or EvalConfig()
     plan = evaluation_plan(config)
     if dynamics == "kinematic":
-        results = run_episodes(make_policy(), task, plan, progress=progress)
+        results = run_episodes(make_policy(), task, plan, progress=progress, config=task_config)
     else:
-        results = _run_one_by_one(make_policy, task, plan, dynamics, progress)
+        results = _run_one_by_one(make_policy, task, plan, dynamics, progress, task_config)
     groups: dict[str, list[EpisodeResult]] = {}
     for (start, _), result in zip(plan, results, strict=True):
         groups.setdefault(start, []).append(result)
@@ -75,10 +78,11 @@ def _run_one_by_one(
     plan: list[tuple[str, int]],
     dynamics: str,
     progress: Callable[[int, int], None] | None,
+    task_config: TaskConfig | None = None,
 ) -> list[EpisodeResult]:
     from robot.envs.dolly_in import DollyInEnv
 
-    env = DollyInEnv(task=task, dynamics=dynamics)
+    env = DollyInEnv(task=task, dynamics=dynamics, config=task_config)
     results = []
     try:
         for index, (start, seed) in enumerate(plan):

@@ -60,6 +60,24 @@ class ExperimentConfig:
     eval_episodes: int = 100
     train_overrides: dict[str, Any] = field(default_factory=dict)
     """Any TrainConfig fields for every run (e.g. {"gail": {"bc_warm_start_epochs": 10}})."""
+    algo_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """TrainConfig fields for one algorithm's runs only (e.g. {"td3": {"total_timesteps":
+    100_000}}: TD3's budget where the others run the preset's)."""
+    preset: str | None = None
+    """A one-click preset (worker.config.TRAIN_PRESETS) for every run instead of
+    `total_timesteps`: the runs are then the jobs the Train page's button queues."""
+
+    def __post_init__(self) -> None:
+        from worker.config import TRAIN_PRESETS
+
+        unknown = set(self.algo_overrides) - set(TABLE_ALGOS)
+        if unknown:
+            raise ValueError(f"algo_overrides for unknown algorithms {sorted(unknown)}")
+        if self.preset is not None:
+            if self.preset not in TRAIN_PRESETS:
+                raise ValueError(f"unknown preset {self.preset!r}; choose one of {', '.join(TRAIN_PRESETS)}")
+            steps = TRAIN_PRESETS[self.preset]["total_timesteps"]
+            object.__setattr__(self, "total_timesteps", steps)  # what the report says it ran
 
 
 @dataclass
@@ -70,6 +88,11 @@ class Run:
     diversity: str | None
     seed: int
     job_id: int
+
+
+def level_seed(index: int) -> int:
+    """The scripted expert's first seed for the demos of the `index`-th diversity level."""
+    return 100_000 * (index + 1)
 
 
 def prepare_library(studio: Studio, config: ExperimentConfig) -> dict[str, int]:
@@ -84,9 +107,7 @@ def prepare_library(studio: Studio, config: ExperimentConfig) -> dict[str, int]:
             versions[level] = existing[0].version_id
             continue
         tag = f"paper-{config.task}-{level}"
-        demos = seed_demos(
-            studio.library, config.task, config.demos_per_level, diversity=level, seed=100_000 * (index + 1)
-        )
+        demos = seed_demos(studio.library, config.task, config.demos_per_level, diversity=level, seed=level_seed(index))
         studio.library.bulk_tag([d.id for d in demos if d.id is not None], [tag], [])
         _, version = studio.datasets.create(DatasetCreate(name=name, filter=DemoFilter(task=config.task, tag=[tag])))
         assert version.id is not None
@@ -108,14 +129,18 @@ def queue_runs(studio: Studio, config: ExperimentConfig, versions: dict[str, int
             plan.append((algo, algo, "high" if algo == "bc" else None))
     for seed in range(config.seeds):
         for label, algo, level in plan:
+            own = dict(config.algo_overrides.get(algo, {}))
+            budget: dict[str, Any] = {"total_timesteps": own.pop("total_timesteps", config.total_timesteps)}
+            if config.preset and budget["total_timesteps"] == config.total_timesteps:
+                budget = {"preset": config.preset}  # the Train page's one-click job, exactly
             request = JobRequest.model_validate(
                 {
                     "algo": algo,
                     "task": config.task,
                     "seed": seed,
-                    "total_timesteps": config.total_timesteps,
+                    **budget,
                     "dataset_version": versions[level] if level else None,
-                    "config": {**config.train_overrides, **evaluation},
+                    "config": {**config.train_overrides, **own, **evaluation},
                 }
             )
             job = submit_job(studio, request)
@@ -172,6 +197,7 @@ def collect(studio: Studio, runs: list[Run], expert_job: int) -> dict[str, Any]:
             {
                 "seed": run.seed,
                 "job_id": run.job_id,
+                "config": job.config,  # the whole TrainConfig the job ran
                 "policy_id": policy.id,
                 "metrics": policy.metrics,
                 "curve": [(t, r) for t, r in curve if r is not None],
@@ -299,6 +325,15 @@ def markdown_report(
         f"{config.demos_per_level} demos per diversity level, {config.eval_episodes} evaluation episodes per policy "
         f"(20 each from left, centre, right, the rest random).  ",
         f"Wall time: {wall_s / 60:.1f} min.",
+    ]
+    if config.preset:
+        lines[-1] += "  "
+        lines.append(f"Preset: every run is the Train page's one-click `{config.preset}` job.")
+    for algo, overrides in config.algo_overrides.items():
+        lines[-1] += "  "
+        settings = ", ".join(f"{name}={json.dumps(value)}" for name, value in overrides.items())
+        lines.append(f"{algo.upper()} only: {settings}.")
+    lines += [
         "",
         "| method | return (mean +- std) | framed | completed | area error | x error | y error | seeds x episodes |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -317,8 +352,28 @@ def markdown_report(
             "Runs that did not finish: "
             + ", ".join(f"{f['label']} seed {f['seed']} ({f['status']})" for f in results["failed"]),
         ]
-    lines += ["", f"![learning curves]({figure})", ""]
+    lines += ["", *per_seed_table(results), "", f"![learning curves]({figure})", ""]
     return "\n".join(lines)
+
+
+def per_seed_table(results: dict[str, Any]) -> list[str]:
+    """Framed / completed / return of every run, and of its BC warm start alone (the ablation)."""
+    lines = [
+        "| run | seed | framed | completed | return | warm start alone: framed / completed / return |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for label, entry in results["runs"].items():
+        for run in entry["seeds"]:
+            overall, warm = run["metrics"]["overall"], run["metrics"].get("warm_start")
+            framed = f"{overall['framed_rate']:.0%}" if "framed_rate" in overall else "-"
+            ablation = (
+                f"{warm['framed_rate']:.0%} / {warm['success_rate']:.0%} / {warm['mean_return']:.2f}" if warm else "-"
+            )
+            lines.append(
+                f"| {label} | {run['seed']} | {framed} | {overall['success_rate']:.0%} | "
+                f"{overall['mean_return']:.2f} | {ablation} |"
+            )
+    return lines
 
 
 def write_report(out: Path, config: ExperimentConfig, results: dict[str, Any], command: str, wall_s: float) -> Path:

@@ -82,6 +82,9 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
             lambda: sb3_policy_callable(learner.policy), config.task, config.eval, progress=_stop_check(ctx)
         )
         metrics["onnx_parity_max_abs_error"] = error
+        warm_start = getattr(learner, "warm_start_metrics", None)
+        if warm_start is not None:
+            metrics["warm_start"] = warm_start  # the ablation: BC's start alone, before GAIL
         metrics["onnx_parity"] = parity
         artifacts = registry.store_artifacts(policy.id, {"model": model, "onnx": onnx, "contract": contract})
         registry.update(policy.id, metrics=metrics, artifacts=artifacts)
@@ -95,7 +98,10 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
     finally:
         scratch.cleanup()
     overall = metrics["overall"]
-    ctx.log(f"policy {policy.id}: success {overall['success_rate']:.0%}, return {overall['mean_return']:.2f}")
+    ctx.log(
+        f"policy {policy.id}: framed {overall['framed_rate']:.0%}, completed {overall['success_rate']:.0%}, "
+        f"return {overall['mean_return']:.2f}"
+    )
     return policy.id
 
 
@@ -145,8 +151,36 @@ def _load_sb3_policy(registry: PolicyRegistry, policy_id: int, algo: str) -> Any
 
     with registry.materialise_artifact(policy_id, "model") as path:  # SB3 loads from a path
         if algo == "bc":
-            return ActorCriticPolicy.load(str(path), device="cpu")
+            import torch
+
+            # A policy file (BC's) is a torch pickle of the policy's constructor arguments,
+            # which torch's weights-only loading (its default since 2.6) refuses unless
+            # their types are allowed: these are exactly the ones BC's file holds.
+            with torch.serialization.safe_globals(_policy_file_globals()):
+                return ActorCriticPolicy.load(str(path), device="cpu")
         return (TD3 if algo == "td3" else PPO).load(str(path), device="cpu").policy
+
+
+def _policy_file_globals() -> list[Any]:
+    import gymnasium
+    import numpy as np
+    import torch
+    from stable_baselines3.common.policies import BasePolicy
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    dtypes = [type(np.dtype(kind)) for kind in (np.bool_, np.float32, np.float64, np.int64)]
+    return [
+        np._core.multiarray._reconstruct,
+        np.ndarray,
+        np.dtype,
+        *dtypes,
+        getattr,  # the pickled bound method of the learning-rate schedule
+        BasePolicy,
+        FlattenExtractor,
+        torch.nn.Tanh,
+        torch.optim.Adam,
+        gymnasium.spaces.Box,
+    ]
 
 
 def run_job(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistry) -> dict[str, Any]:

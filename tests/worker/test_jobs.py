@@ -59,12 +59,29 @@ def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, 
 
         metrics = api.get(f"/api/jobs/{job_id}/metrics").json()["points"]
         assert metrics, "the job reported no learning curve"
-        if algo == "gail":
-            assert "disc_loss" in metrics[-1]["values"] and "disc_acc" in metrics[-1]["values"]
         logs = [line["message"] for line in api.get(f"/api/jobs/{job_id}/logs").json()]
         assert any("ONNX parity" in line for line in logs)
+        if algo == "gail":
+            assert "disc_loss" in metrics[-1]["values"] and "disc_acc" in metrics[-1]["values"]
+            # The ablation: the BC warm start alone, evaluated before GAIL's first step.
+            warm = policy["metrics"]["warm_start"]
+            assert warm["epochs"] == 10 and 0 <= warm["framed_rate"] <= warm["success_rate"] <= 1
+            assert any(line.startswith("the warm start alone: framed") for line in logs)
     worker.wait(timeout=60)
     assert worker.returncode == 0
+
+    # Each kind of policy evaluates again from its stored file (BC's is a policy file,
+    # which torch's weights-only loading refuses without the types it holds).
+    evals = {}
+    for algo, job_id in jobs.items():
+        policy_id = api.get(f"/api/jobs/{job_id}").json()["policy_id"]
+        body = {"kind": "eval", "policy_id": policy_id, "config": {"eval": TINY["eval"]}}
+        evals[algo] = api.post("/api/jobs", json=body).json()["id"]
+    worker = start_worker("--exit-when-idle")
+    for algo, job_id in evals.items():
+        job = wait_for_job(api, job_id, finished)
+        assert job["status"] == "succeeded", (algo, job["error"])
+    worker.wait(timeout=60)
 
 
 @pytest.mark.both_databases

@@ -17,9 +17,8 @@ import torch
 from imitation.algorithms.adversarial.gail import GAIL
 from imitation.data import rollout
 from imitation.data.types import TransitionMapping
-from imitation.rewards.reward_nets import BasicRewardNet, RewardNet
+from imitation.rewards.reward_nets import RewardNet
 from imitation.util import logger as imitation_logger
-from imitation.util.networks import RunningNorm
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.policies import BasePolicy
@@ -27,6 +26,9 @@ from stable_baselines3.common.policies import BasePolicy
 from worker.algorithms.base import Learner
 from worker.algorithms.bc import make_bc
 from worker.algorithms.common import ProgressCallback, make_venv, read_state
+from worker.algorithms.discriminator import DiscriminatorLogit, make_discriminator
+from worker.algorithms.horizon import FailureIsAbsorbingVec
+from worker.algorithms.perturbation import ActuatorOffsetVec
 from worker.algorithms.ppo import make_ppo
 
 DISC_STATS = ("disc_loss", "disc_acc", "disc_acc_expert", "disc_acc_gen", "disc_entropy")
@@ -44,7 +46,7 @@ class LogitRewardGAIL(GAIL):
     `reward_train` only changes what the generator is paid.
     """
 
-    def __init__(self, *, reward_net: BasicRewardNet, **kwargs: Any) -> None:
+    def __init__(self, *, reward_net: RewardNet, **kwargs: Any) -> None:
         self._logit_reward = DiscriminatorLogit(reward_net)
         super().__init__(reward_net=reward_net, **kwargs)
 
@@ -55,43 +57,6 @@ class LogitRewardGAIL(GAIL):
     @property
     def reward_test(self) -> RewardNet:
         return self._logit_reward
-
-
-class DiscriminatorLogit(RewardNet):
-    """The discriminator's logit as the generator's reward, computed lean.
-
-    The vectorised env asks for rewards every step (8 transitions at a time), and
-    imitation's generic `predict` (SB3 preprocessing, switching every submodule to eval
-    and back) cost about as much as the rest of GAIL's additions together. This does the
-    same sums: the discriminator in eval mode (its running normalisers frozen), no
-    gradients, float32 in and out.
-    """
-
-    def __init__(self, base: BasicRewardNet) -> None:
-        super().__init__(base.observation_space, base.action_space, normalize_images=base.normalize_images)
-        self.base = base
-
-    def forward(
-        self, state: torch.Tensor, action: torch.Tensor, next_state: torch.Tensor, done: torch.Tensor
-    ) -> torch.Tensor:
-        return self.base(state, action, next_state, done)
-
-    def predict_processed(self, state: Any, action: Any, next_state: Any, done: Any, **kwargs: Any) -> Any:
-        was_training = self.base.training
-        if was_training:
-            self.base.eval()
-        try:
-            with torch.no_grad():
-                logits = self.base(
-                    torch.as_tensor(state, dtype=torch.float32),
-                    torch.as_tensor(action, dtype=torch.float32),
-                    torch.as_tensor(next_state, dtype=torch.float32),
-                    torch.as_tensor(done, dtype=torch.float32),
-                )
-        finally:
-            if was_training:
-                self.base.train()
-        return logits.numpy().reshape(-1)
 
 
 class ShuffledDemoBatches:
@@ -128,9 +93,16 @@ class ShuffledDemoBatches:
             )
 
 
+def _headline(overall: dict[str, Any]) -> dict[str, float]:
+    keys = ("framed_rate", "success_rate", "mean_return", "mean_final_second_framing_error")
+    return {key: float(overall[key]) for key in keys if key in overall}
+
+
 class GAILLearner(Learner):
     algo = "gail"
     gen_algo: PPO
+    warm_start_metrics: dict[str, float] | None = None
+    """The evaluation of the BC warm start alone (its headline figures), when there is one."""
 
     def train(self) -> None:
         config, ctx, settings = self.config, self.ctx, self.config.gail
@@ -138,21 +110,19 @@ class GAILLearner(Learner):
         # A completed shot is a truncation for the generator (worker.algorithms.horizon):
         # otherwise GAIL's positive reward pays it to never finish the shot.
         venv = make_venv(config, config.seed, shot_ends=settings.episode_ends)
+        if settings.actuator_offset > 0:
+            venv = ActuatorOffsetVec(venv, settings.actuator_offset, seed=config.seed)
         state = read_state(ctx.checkpoint_dir)
+        self.warm_start_metrics = state.get("warm_start")
         if state:
             self.gen_algo = PPO.load(str(ctx.checkpoint_dir / "generator.zip"), env=venv, device="cpu")
             ctx.log(f"resumed from the checkpoint at {self.gen_algo.num_timesteps} steps")
         else:
             self.gen_algo = make_ppo(venv, config.ppo, config.seed)
             if settings.bc_warm_start_epochs > 0:
-                ctx.log(f"warm start: {settings.bc_warm_start_epochs} epochs of BC on the demos")
-                warm = make_bc(self.gen_algo.policy, self.demonstrations, config.bc, config.seed)
-                warm.train(n_epochs=settings.bc_warm_start_epochs, progress_bar=False, log_interval=10**9)
-        self.reward_net = BasicRewardNet(
-            observation_space=venv.observation_space,
-            action_space=venv.action_space,
-            normalize_input_layer=RunningNorm,
-            hid_sizes=settings.reward_net_arch,
+                self._warm_start()
+        self.reward_net = make_discriminator(
+            venv.observation_space, venv.action_space, config.task, settings.disc_inputs, settings.reward_net_arch
         )
         if state:
             self.reward_net.load_state_dict(torch.load(ctx.checkpoint_dir / "reward_net.pt", weights_only=True))
@@ -169,6 +139,9 @@ class GAILLearner(Learner):
             allow_variable_horizon=True,  # shots end when the framing is reached (or lost)
             custom_logger=imitation_logger.configure(str(ctx.workdir / "imitation"), format_strs=[]),
         )
+        if settings.failures == "absorbing":
+            trainer.venv_train = FailureIsAbsorbingVec(trainer.venv_train, config.ppo.gamma)
+            self.gen_algo.set_env(trainer.venv_train)
         disc: dict[str, float] = {}
         progress = ProgressCallback(ctx, config, config.total_timesteps, extra_values=lambda: dict(disc))
         trainer.gen_callback = CallbackList([c for c in (trainer.gen_callback, progress) if c is not None])  # type: ignore[assignment]
@@ -187,13 +160,33 @@ class GAILLearner(Learner):
         venv.close()
         ctx.raise_if_cancelled()
 
+    def _warm_start(self) -> None:
+        """BC on the demos into the generator's policy, then the ablation: the evaluation of
+        the warm-started policy alone, before any GAIL step (what GAIL must improve on)."""
+        from worker.evaluation import evaluate, sb3_policy_callable
+
+        config, epochs = self.config, self.config.gail.bc_warm_start_epochs
+        self.ctx.log(f"warm start: {epochs} epochs of BC on the demos")
+        warm = make_bc(self.gen_algo.policy, self.demonstrations, config.bc, config.seed)
+        warm.train(n_epochs=epochs, progress_bar=False, log_interval=10**9)
+        metrics = evaluate(lambda: sb3_policy_callable(self.gen_algo.policy), config.task, config.eval)
+        self.warm_start_metrics = {"epochs": epochs, **_headline(metrics["overall"])}
+        self.ctx.log(
+            f"the warm start alone: framed {self.warm_start_metrics['framed_rate']:.0%}, "
+            f"completed {self.warm_start_metrics['success_rate']:.0%}, "
+            f"return {self.warm_start_metrics['mean_return']:.2f}"
+        )
+
     def _checkpoint(self) -> None:
         folder = self.ctx.checkpoint_dir
         self._save_zip_atomically(self.gen_algo, folder / "generator.zip")
         tmp = folder / "reward_net.partial.pt"
         torch.save(self.reward_net.state_dict(), tmp)
         tmp.replace(folder / "reward_net.pt")
-        self.ctx.commit_checkpoint({"timesteps": self.gen_algo.num_timesteps})
+        state: dict[str, Any] = {"timesteps": self.gen_algo.num_timesteps}
+        if self.warm_start_metrics is not None:
+            state["warm_start"] = self.warm_start_metrics  # a resumed job still reports it
+        self.ctx.commit_checkpoint(state)
 
     @property
     def policy(self) -> BasePolicy:

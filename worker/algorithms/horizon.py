@@ -33,6 +33,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
+from robot.shot import FAILURES
+
 
 class ShotEndIsTruncation(gym.Wrapper):
     """Every end of an episode (or only a completed shot) reaches the learner as a truncation."""
@@ -76,4 +78,35 @@ class ShotEndIsTruncationVec(VecEnvWrapper):
             info = infos[index]
             if not info.get("TimeLimit.truncated") and (self.failures_too or info.get("outcome") == "success"):
                 info["TimeLimit.truncated"] = True
+        return obs, rewards, dones, infos
+
+
+class FailureIsAbsorbingVec(VecEnvWrapper):
+    """A failed shot (subject lost, too close, out of the arena) ends in an absorbing state
+    that the generator then never leaves: the failing step is paid the discriminator's
+    reward for it once more for every step after, discounted (gamma / (1 - gamma) times),
+    and at most 0: the demos never fail, so a failure is never expert-like.
+
+    Without it, with the logit reward, a learner the discriminator sees through earns less
+    by going on than by ending the shot, and learns to lose the subject at once (Full
+    control: in under 2 s, docs/training.md). Put it above imitation's reward wrapper (it
+    adjusts the discriminator's rewards) with failures reaching it as terminations
+    (`episode_ends="truncate_success"`): a truncated end bootstraps a value instead.
+    """
+
+    def __init__(self, venv: VecEnv, gamma: float) -> None:
+        super().__init__(venv)
+        if not 0 <= gamma < 1:
+            raise ValueError(f"gamma must be in [0, 1), got {gamma}")
+        self.forever = gamma / (1.0 - gamma)
+
+    def reset(self) -> VecEnvObs:
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for index in np.flatnonzero(dones):
+            info = infos[index]
+            if info.get("outcome") in FAILURES and not info.get("TimeLimit.truncated"):
+                rewards[index] += self.forever * min(0.0, float(rewards[index]))
         return obs, rewards, dones, infos

@@ -28,6 +28,7 @@ def make_ppo(venv: VecEnv, ppo: PPOConfig, seed: int) -> PPO:
         ent_coef=ppo.ent_coef,
         vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm,
+        target_kl=ppo.target_kl,
         # Fused Adam: the same update in one kernel per step, 15% less per minibatch on a
         # CPU, where the 160 minibatch updates of a round are most of PPO's time.
         policy_kwargs={"net_arch": list(ppo.net_arch), "optimizer_kwargs": {"fused": True}},

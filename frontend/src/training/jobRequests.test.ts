@@ -89,9 +89,9 @@ describe("parseConfig", () => {
 
 describe("labels", () => {
   it("names the presets as the buttons do", () => {
-    expect(presetLabel("gail", "quick")).toBe("Train GAIL on this dataset — quick (50k)");
+    expect(presetLabel("gail", "quick")).toBe("Train GAIL on this dataset — quick (200k)");
     expect(presetLabel("gail", "paper")).toBe("Train GAIL on this dataset — paper (1M x 3 seeds)");
-    expect(presetLabel("ppo", "quick")).toBe("Train PPO — quick (50k)");
+    expect(presetLabel("ppo", "quick")).toBe("Train PPO — quick (200k)");
     expect(stepsLabel(16_384)).toBe("16,384");
     expect(stepsLabel(2_000_000)).toBe("2M");
   });

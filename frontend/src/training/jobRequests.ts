@@ -8,7 +8,7 @@ export const TASKS: readonly Task[] = ["base", "full"];
 export const ALGO_LABELS: Record<Algo, string> = { gail: "GAIL", ppo: "PPO", bc: "BC", td3: "TD3" };
 
 /** The server's presets (worker.config.TRAIN_PRESETS), for the buttons' labels. */
-export const PRESET_STEPS: Record<Preset, number> = { quick: 50_000, paper: 1_000_000 };
+export const PRESET_STEPS: Record<Preset, number> = { quick: 200_000, paper: 1_000_000 };
 /** The paper reports every method over three seeds. */
 export const PAPER_SEEDS = [0, 1, 2] as const;
 
@@ -109,7 +109,7 @@ export function stepsLabel(steps: number): string {
   return steps.toLocaleString("en-US");
 }
 
-/** "Train GAIL on this dataset — quick (50k)"; the reward-only algorithms have no dataset. */
+/** "Train GAIL on this dataset — quick (200k)"; the reward-only algorithms have no dataset. */
 export function presetLabel(algo: Algo, preset: Preset): string {
   const what = needsDataset(algo) ? `Train ${ALGO_LABELS[algo]} on this dataset` : `Train ${ALGO_LABELS[algo]}`;
   const size = preset === "paper" ? `${stepsLabel(PRESET_STEPS.paper)} x ${PAPER_SEEDS.length} seeds` : stepsLabel(PRESET_STEPS.quick);

@@ -1,0 +1,184 @@
+"""GAIL's parts: what the discriminator sees, the warm-up rounds, the warm start's ablation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from robot.envs.vec_env import BatchedDollyInVecEnv
+from robot.spaces import OBSERVATION_FIELDS
+from worker.algorithms.discriminator import DiscriminatorLogit, make_discriminator, scene_fields
+
+
+def _transitions(task: str, count: int = 64, seed: int = 0) -> tuple[torch.Tensor, ...]:
+    rng = np.random.default_rng(seed)
+    width = len(OBSERVATION_FIELDS[task])
+    state = torch.as_tensor(rng.uniform(-1, 1, (count, width)), dtype=torch.float32)
+    action = torch.as_tensor(rng.uniform(-1, 1, (count, 4 if task == "full" else 2)), dtype=torch.float32)
+    return state, action, state.clone(), torch.zeros(count)
+
+
+@pytest.mark.parametrize("task", ["base", "full"])
+def test_the_scene_discriminator_ignores_the_sticks_and_sees_the_shot(task):
+    env = BatchedDollyInVecEnv(1, task=task)
+    net = make_discriminator(env.observation_space, env.action_space, task, "scene", (16, 16))
+    net.eval()
+    state, action, next_state, done = _transitions(task)
+    before = net(state, action, next_state, done)
+
+    sticks = state.clone()
+    prev = [i for i, name in enumerate(OBSERVATION_FIELDS[task]) if name.startswith("prev_")]
+    sticks[:, prev] = -sticks[:, prev]
+    assert torch.equal(net(sticks, -action, sticks, done), before)  # other sticks, same scene
+
+    framing = state.clone()
+    framing[:, OBSERVATION_FIELDS[task].index("x_error")] += 0.5
+    assert not torch.allclose(net(framing, action, framing, done), before)
+    assert len(scene_fields(task)) == len(OBSERVATION_FIELDS[task]) - len(prev)
+
+
+def test_imitations_discriminator_sees_the_action_and_the_obs_one_does_not():
+    env = BatchedDollyInVecEnv(1, task="full")
+    state, action, next_state, done = _transitions("full")
+    with_action = make_discriminator(env.observation_space, env.action_space, "full", "obs_action", (16, 16)).eval()
+    assert not torch.allclose(
+        with_action(state, -action, next_state, done), with_action(state, action, next_state, done)
+    )
+    without = make_discriminator(env.observation_space, env.action_space, "full", "obs", (16, 16)).eval()
+    assert torch.equal(without(state, -action, next_state, done), without(state, action, next_state, done))
+    with pytest.raises(ValueError, match="disc_inputs"):
+        make_discriminator(env.observation_space, env.action_space, "full", "pixels", (16, 16))
+
+
+def test_the_generators_reward_is_the_discriminators_logit_without_touching_its_normaliser():
+    env = BatchedDollyInVecEnv(1, task="full")
+    net = make_discriminator(env.observation_space, env.action_space, "full", "scene", (16, 16))
+    net.train()
+    state, action, next_state, done = _transitions("full")
+    reward = DiscriminatorLogit(net)
+    normaliser = {k: v.clone() for k, v in net.state_dict().items()}
+    paid = reward.predict_processed(state.numpy(), action.numpy(), next_state.numpy(), done.numpy())
+    assert net.training  # back in training mode
+    for key, value in net.state_dict().items():
+        assert torch.equal(value, normaliser[key]), key  # the running mean did not move
+    net.eval()
+    np.testing.assert_allclose(paid, net(state, action, next_state, done).detach().numpy(), rtol=1e-6)
+
+
+def _venv_paying(reward: float, task: str = "full", num_envs: int = 4):
+    from imitation.rewards.reward_wrapper import RewardVecEnvWrapper
+
+    from worker.algorithms.common import make_venv
+    from worker.config import TrainConfig
+
+    config = TrainConfig(algo="ppo", task=task, n_envs=num_envs)
+    venv = make_venv(config, 0, shot_ends="truncate_success")
+    return RewardVecEnvWrapper(venv, lambda obs, acts, next_obs, dones: np.full(len(obs), reward))
+
+
+@pytest.mark.parametrize(("paid", "at_failure"), [(-0.5, -0.5 - 0.5 * 99), (0.5, 0.5)])
+def test_a_failed_shot_costs_its_last_reward_for_ever_after_and_never_pays(paid, at_failure):
+    from worker.algorithms.horizon import FailureIsAbsorbingVec
+
+    venv = FailureIsAbsorbingVec(_venv_paying(paid), gamma=0.99)
+    venv.reset()
+    spin = np.tile(np.float32([0.0, 1.0, 1.0, 0.0]), (4, 1))  # turn away: the subject is lost
+    ends = []
+    for _ in range(200):
+        _, rewards, dones, infos = venv.step(spin)
+        ends += [(infos[i]["outcome"], infos[i]["TimeLimit.truncated"], rewards[i]) for i in np.flatnonzero(dones)]
+        assert np.all(rewards[~dones] == paid)  # only the failing step changes
+    assert ends and all(outcome == "subject_lost" and not truncated for outcome, truncated, _ in ends)
+    np.testing.assert_allclose([r for *_, r in ends], at_failure, rtol=1e-9)
+
+
+def test_a_completed_shot_is_paid_as_it_is():
+    from robot.expert import ScriptedExpert
+    from worker.algorithms.horizon import FailureIsAbsorbingVec
+
+    venv = FailureIsAbsorbingVec(_venv_paying(-0.5, task="base", num_envs=2), gamma=0.99)
+    obs = venv.reset()
+    expert = ScriptedExpert("base", seed=0)
+    state = None
+    for _ in range(1500):
+        actions, state = expert(obs, state, None)
+        obs, rewards, dones, infos = venv.step(np.asarray(actions, dtype=np.float32))
+        assert np.all(rewards == -0.5)
+        if any(infos[i]["outcome"] == "success" for i in np.flatnonzero(dones)):
+            break
+    else:
+        pytest.fail("the expert completed no shot")
+
+
+def test_each_training_episode_meets_its_own_actuator_offset():
+    from worker.algorithms.perturbation import ActuatorOffsetVec
+
+    venv = ActuatorOffsetVec(BatchedDollyInVecEnv(4, task="full", info="full"), magnitude=0.05, seed=1)
+    venv.reset()
+    first = venv.offsets.copy()
+    assert first.shape == (4, 4) and np.all(np.abs(first) <= 0.05) and len(np.unique(first)) == 16
+    stick = np.full((4, 4), 0.5, dtype=np.float32)
+    obs, _, _, _ = venv.step(stick)
+    prev = [i for i, name in enumerate(OBSERVATION_FIELDS["full"]) if name.startswith("prev_")]
+    np.testing.assert_allclose(obs[:, prev], stick + first, atol=1e-6)  # what the robot was sent
+    offsets_before_end = venv.offsets.copy()
+    spin = np.tile(np.float32([0.0, 1.0, 1.0, 0.0]), (4, 1))
+    for _ in range(200):
+        _, _, dones, _ = venv.step(spin)
+        if dones.any():
+            break
+    ended = np.flatnonzero(dones)
+    assert ended.size and np.all(venv.offsets[ended] != offsets_before_end[ended])  # a new episode, a new offset
+    kept = np.setdiff1d(np.arange(4), ended)
+    np.testing.assert_array_equal(venv.offsets[kept], offsets_before_end[kept])
+    with pytest.raises(ValueError, match="magnitude"):
+        ActuatorOffsetVec(BatchedDollyInVecEnv(1, task="full"), magnitude=float("nan"))
+
+
+@pytest.fixture(scope="module")
+def paper_demos(tmp_path_factory) -> dict[str, list]:
+    """The 25 high-diversity demos per task that `dolly experiment paper` records."""
+    from app.core.config import Settings
+    from app.seeding import seed_demos
+    from app.studio import Studio
+    from worker.experiments import DIVERSITY_LEVELS, level_seed
+
+    studio = Studio(Settings(data_dir=tmp_path_factory.mktemp("paper-demos") / "data"))
+    try:
+        seed = level_seed(DIVERSITY_LEVELS.index("high"))
+        return {
+            task: [
+                studio.library.load(d).to_imitation() for d in seed_demos(studio.library, task, 25, "high", seed=seed)
+            ]
+            for task in ("base", "full")
+        }
+    finally:
+        studio.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("task", "seed", "steps"), [("full", 0, 60_000), ("base", 1, 80_000)])
+def test_gail_frames_the_shot_in_each_task_at_a_small_budget(paper_demos, task, seed, steps, tmp_path):
+    """GAIL's defaults, the learner a job runs, a pinned seed. Measured (docs/training.md):
+    Full control frames every evaluation shot from 51k steps on every seed, where the
+    defaults before issue 14 framed none by 300k (their warm start alone frames them all,
+    and their first GAIL round lost it); Base from 51k on this seed. The warm start alone
+    frames every Full shot and no Base shot: GAIL adds the centring in Base."""
+    from worker.algorithms import make_learner
+    from worker.config import TrainConfig
+    from worker.context import JobContext
+    from worker.evaluation import evaluate, sb3_policy_callable
+
+    config = TrainConfig(
+        algo="gail", task=task, total_timesteps=steps, seed=seed, dataset_version=1, checkpoint_every=10**9
+    )
+    learner = make_learner(config, JobContext(job_id=0, workdir=tmp_path, queue=None), paper_demos[task])
+    learner.train()
+    learned = evaluate(lambda: sb3_policy_callable(learner.policy), task, config.eval)["overall"]
+    assert learned["framed_rate"] >= 0.95, learned
+    assert learner.warm_start_metrics is not None and learner.warm_start_metrics["epochs"] == 10
+    from robot.expert import ScriptedExpert
+
+    expert = evaluate(lambda: ScriptedExpert(task, "steady", seed=0), task, config.eval)["overall"]
+    assert learned["mean_return"] >= 0.9 * expert["mean_return"]
