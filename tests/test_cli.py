@@ -161,3 +161,10 @@ def test_bench_td3_trains_each_update_ratio_for_the_same_time():
     assert report["best_updates_per_env_step"] in (1.0, 0.25)
     refused = dolly("bench", "td3", "--ratios", "1,nan")
     assert refused.returncode == 2 and "positive and finite" in refused.stderr
+
+
+def test_experiment_robustness_refuses_policy_ids_that_are_not_numbers(tmp_path):
+    result = dolly("experiment", "robustness", "--data", str(tmp_path), "--policies", "4,five", "--out", "x.md")
+    assert result.returncode == 2
+    assert "--policies takes ids" in result.stderr
+    assert not (tmp_path / "studio.db").exists()  # nothing was opened or made

@@ -14,6 +14,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from robot.config import StartConfig, TaskConfig
 from worker.config import EvalConfig
 
@@ -25,6 +27,8 @@ class Condition:
     starts: StartConfig | None = None
     """The starts instead of the task's (None: as trained)."""
     dynamics: str = "kinematic"
+    actuator_offset: float = 0.0
+    """Each episode's actions get a constant offset drawn in [-this, this] per stick."""
 
 
 TRAINED = StartConfig()
@@ -46,6 +50,12 @@ CONDITIONS: dict[str, Condition] = {
             "heading",
             "heading noise +-10 deg at P1..P5 (trained +-3) and +-25 deg at random starts (trained +-15)",
             replace(TRAINED, heading_noise_deg=10.0, random_heading_noise_deg=25.0),
+        ),
+        Condition(
+            "drift",
+            "a constant offset per episode on every stick, drawn in +-0.05 (a motor that pulls; GAIL's generator "
+            "trains with it, the others never see it)",
+            actuator_offset=0.05,
         ),
         Condition("bullet", "the bullet dynamics (PyBullet physics) from the trained starts", dynamics="bullet"),
     )
@@ -69,11 +79,36 @@ def evaluate_robustness(
         count = bullet_episodes if condition.dynamics == "bullet" else episodes
         plan = EvalConfig(episodes=count, per_canonical_start=max(1, count // 5))
         task_config = TaskConfig(starts=condition.starts) if condition.starts is not None else None
-        metrics = evaluate(make_policy, task, plan, dynamics=condition.dynamics, task_config=task_config)
+        make = make_policy
+        if condition.actuator_offset > 0:
+            make = _with_offsets(make_policy, condition.actuator_offset, count, seed=plan.seed)
+        metrics = evaluate(make, task, plan, dynamics=condition.dynamics, task_config=task_config)
         overall = metrics["overall"]
         overall.pop("episode_returns", None)
         results[name] = overall
     return results
+
+
+def _with_offsets(make_policy: Callable[[], Any], magnitude: float, episodes: int, seed: int) -> Callable[[], Any]:
+    """The policy with a constant offset per episode (row of the batched evaluation) added
+    to its actions, clipped to the sticks' range."""
+
+    def make() -> Any:
+        policy = make_policy()
+        offsets: np.ndarray | None = None
+
+        def act(obs: np.ndarray, state: Any, starts: Any) -> tuple[np.ndarray, Any]:
+            nonlocal offsets
+            actions, state = policy(obs, state, starts)
+            actions = np.asarray(actions, dtype=np.float32)
+            if offsets is None:
+                rng = np.random.default_rng(seed)
+                offsets = rng.uniform(-magnitude, magnitude, (episodes, actions.shape[1])).astype(np.float32)
+            return np.clip(actions + offsets[: len(actions)], -1.0, 1.0), state
+
+        return act
+
+    return make
 
 
 def robustness_report(data_dir: Path, policy_ids: list[int], out: Path, bullet_episodes: int = 20) -> Path:

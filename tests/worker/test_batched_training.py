@@ -141,13 +141,14 @@ def test_an_evaluation_of_more_episodes_than_a_batch_runs_in_batches():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("task", "steps"), [("base", 100_000), ("full", 150_000)])
-def test_ppo_learns_each_task_on_the_batched_env(task, steps, tmp_path):
+@pytest.mark.parametrize(("task", "steps"), [("base", 100_000)])
+def test_ppo_learns_on_the_batched_env(task, steps, tmp_path):
     """A short PPO run through the learner a job uses, on the env it builds by default.
 
     Measured (docs/training.md): Base completes every shot at 100k steps (return 4.5),
     Full at 150k (-14.0); a random policy scores about -70 and -79 and completes none.
-    The thresholds are BC's (tests/worker/test_training.py)."""
+    The thresholds are BC's (tests/worker/test_training.py). Full control's learning
+    test is GAIL's (tests/worker/test_gail.py), which trains on the same env."""
     from worker.algorithms import make_learner
     from worker.context import JobContext
 

@@ -182,3 +182,49 @@ def test_gail_frames_the_shot_in_each_task_at_a_small_budget(paper_demos, task, 
 
     expert = evaluate(lambda: ScriptedExpert(task, "steady", seed=0), task, config.eval)["overall"]
     assert learned["mean_return"] >= 0.9 * expert["mean_return"]
+
+
+def test_a_resumed_gail_job_keeps_its_warm_start_and_its_ablation(paper_demos, tmp_path):
+    """Killed after a checkpoint, the job resumes from it: no second warm start, the same
+    ablation figures, the actuator offsets and absorbing failures still in place."""
+    from worker.algorithms import make_learner
+    from worker.algorithms.horizon import FailureIsAbsorbingVec
+    from worker.config import TrainConfig
+    from worker.context import JobContext
+
+    tiny = {
+        "algo": "gail",
+        "task": "base",
+        "seed": 3,
+        "dataset_version": 1,
+        "n_envs": 4,
+        "checkpoint_every": 1024,
+        "ppo": {"n_steps": 128},
+        "gail": {"demo_batch_size": 128, "gen_replay_buffer_capacity": 512},
+        "eval": {"episodes": 6, "per_canonical_start": 1},
+    }
+    first = make_learner(
+        TrainConfig.from_json({**tiny, "total_timesteps": 2048}),
+        JobContext(job_id=0, workdir=tmp_path, queue=None),
+        paper_demos["base"],
+    )
+    first.train()
+    assert first.warm_start_metrics is not None
+
+    class Recording(JobContext):
+        messages: list[str] = []
+
+        def log(self, message: str, level: str = "info") -> None:
+            self.messages.append(message)
+
+    context = Recording(job_id=0, workdir=tmp_path, queue=None)
+    again = make_learner(TrainConfig.from_json({**tiny, "total_timesteps": 4096}), context, paper_demos["base"])
+    before = {name: p.detach().clone() for name, p in first.gen_algo.policy.named_parameters()}
+    again.train()
+    assert "resumed from the checkpoint at 2048 steps" in context.messages
+    assert not any(m.startswith("warm start") for m in context.messages)  # no second warm start
+    assert again.warm_start_metrics == first.warm_start_metrics  # read back from the checkpoint
+    assert again.gen_algo.num_timesteps == 4096
+    assert isinstance(again.gen_algo.get_env(), FailureIsAbsorbingVec)
+    moved = any(not torch.equal(p, before[n]) for n, p in again.gen_algo.policy.named_parameters())
+    assert moved  # it trained on from the checkpoint

@@ -25,7 +25,9 @@ export function RobotDeploy({ robot, policies, policiesError, busy, onDeploy, on
   const [choice, setChoice] = useState<number | null>(null);
   // The policy whose deploy waits for the operator's confirmation.
   const [confirming, setConfirming] = useState<number | null>(null);
-  const chosen = offered.some((p) => p.id === choice) ? choice : (offered[0]?.id ?? null);
+  // Until the operator picks one: the newest policy that is ready, else the newest.
+  const preselected = offered.find((p) => p.ready)?.id ?? offered[0]?.id ?? null;
+  const chosen = offered.some((p) => p.id === choice) ? choice : preselected;
   const chosenPolicy = offered.find((p) => p.id === chosen) ?? null;
   const question = chosenPolicy && confirming === chosenPolicy.id ? deployConfirmation(chosenPolicy) : null;
   const tasks = capabilitiesOf(robot).tasks;
