@@ -162,6 +162,8 @@ def _load_sb3_policy(registry: PolicyRegistry, policy_id: int, algo: str) -> Any
 
 
 def _policy_file_globals() -> list[Any]:
+    import importlib
+
     import gymnasium
     import numpy as np
     import torch
@@ -170,7 +172,7 @@ def _policy_file_globals() -> list[Any]:
 
     dtypes = [type(np.dtype(kind)) for kind in (np.bool_, np.float32, np.float64, np.int64)]
     return [
-        np._core.multiarray._reconstruct,
+        importlib.import_module("numpy._core.multiarray")._reconstruct,  # how numpy 2 pickles arrays
         np.ndarray,
         np.dtype,
         *dtypes,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -127,7 +128,7 @@ def robustness_report(data_dir: Path, policy_ids: list[int], out: Path, bullet_e
             assert row.algo is not None and row.task is not None
             policy = _load_sb3_policy(studio.policies, policy_id, row.algo)
             results = evaluate_robustness(
-                lambda policy=policy: sb3_policy_callable(policy), row.task, bullet_episodes=bullet_episodes
+                partial(sb3_policy_callable, policy), row.task, bullet_episodes=bullet_episodes
             )
             rows.append({"policy_id": policy_id, "algo": row.algo, "task": row.task, "seed": row.seed, **results})
     finally:

@@ -45,7 +45,7 @@ class SelectedFeaturesRewardNet(RewardNet):
         hid_sizes: tuple[int, ...],
     ) -> None:
         super().__init__(observation_space, action_space)
-        self.register_buffer("columns", torch.as_tensor(columns, dtype=torch.long))
+        self.columns = torch.as_tensor(columns, dtype=torch.long)  # derived from the task: not saved
         selected = gym.spaces.Box(observation_space.low[columns], observation_space.high[columns], dtype=np.float32)
         self.inner = BasicRewardNet(
             selected, action_space, use_action=use_action, normalize_input_layer=RunningNorm, hid_sizes=hid_sizes
@@ -59,8 +59,10 @@ class SelectedFeaturesRewardNet(RewardNet):
 
 
 def make_discriminator(
-    observation_space: gym.spaces.Box, action_space: gym.Space, task: str, inputs: str, hid_sizes: tuple[int, ...]
+    observation_space: gym.Space, action_space: gym.Space, task: str, inputs: str, hid_sizes: tuple[int, ...]
 ) -> RewardNet:
+    if not isinstance(observation_space, gym.spaces.Box):
+        raise TypeError(f"the discriminator needs a Box observation space, got {observation_space}")
     if inputs not in DISC_INPUTS:
         raise ValueError(f"unknown disc_inputs {inputs!r}; choose one of {', '.join(DISC_INPUTS)}")
     if inputs == "obs_action":

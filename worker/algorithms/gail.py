@@ -3,7 +3,10 @@
 
 The generator trains on the discriminator's reward only. The handcrafted reward still
 flows underneath (each env is wrapped in a Monitor), so the learning curve reports it,
-but it never reaches the learner.
+but it never reaches the learner. Around imitation's loop, the defaults add
+(docs/training.md, "GAIL's defaults"): a BC warm start, evaluated alone as the ablation;
+failed shots as absorbing states (worker.algorithms.horizon); and actuator offsets in
+the generator's episodes (worker.algorithms.perturbation).
 """
 
 from __future__ import annotations
@@ -107,8 +110,8 @@ class GAILLearner(Learner):
     def train(self) -> None:
         config, ctx, settings = self.config, self.ctx, self.config.gail
         torch.manual_seed(config.seed)
-        # A completed shot is a truncation for the generator (worker.algorithms.horizon):
-        # otherwise GAIL's positive reward pays it to never finish the shot.
+        # How a shot's end reaches the generator (worker.algorithms.horizon): a completed
+        # shot as a truncation, else GAIL's positive reward pays it never to finish it.
         venv = make_venv(config, config.seed, shot_ends=settings.episode_ends)
         if settings.actuator_offset > 0:
             venv = ActuatorOffsetVec(venv, settings.actuator_offset, seed=config.seed)

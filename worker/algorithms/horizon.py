@@ -15,13 +15,15 @@ episode's end decides what the learner prefers, not the shot. Measured here (Bas
   sure, before recovering.
 - the logit reward with every end a truncation (PPO bootstraps the value of the final
   state, as if the episode went on): success 100% from 60k steps on and the expert's
-  return (14.9 vs 14.4) at 300k. This is the default.
+  return (14.9 vs 14.4) at 300k in Base. In Full control, where the turret can lose the
+  subject at will, the bootstrapped value of a failed shot's last state (a state never
+  visited again, so an extrapolation) made quitting pay: the subject lost within 2 s.
 
-So the generator's envs report every end (shot complete, subject lost, too close, out
-of the arena) as a truncation: ending the episode neither pays nor costs by itself, and
-what the final state is worth comes from the discriminator's reward around it. The
-discriminator, its training and the evaluation (on the handcrafted reward) are
-untouched.
+So a completed shot reaches the generator as a truncation (it neither pays nor costs
+by itself), and a failed one as a termination into an absorbing state that costs what
+the discriminator says of its last step, for ever after (`FailureIsAbsorbingVec`, issue
+14; docs/training.md). The discriminator, its training and the evaluation (on the
+handcrafted reward) are untouched.
 """
 
 from __future__ import annotations

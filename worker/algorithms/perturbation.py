@@ -11,6 +11,7 @@ Only the training envs are perturbed; the evaluation never is.
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
@@ -25,9 +26,12 @@ class ActuatorOffsetVec(VecEnvWrapper):
         if not np.isfinite(magnitude) or magnitude < 0:
             raise ValueError(f"the offset magnitude must be finite and non-negative, got {magnitude}")
         self.magnitude = float(magnitude)
+        space = venv.action_space
+        if not isinstance(space, gym.spaces.Box):
+            raise TypeError(f"actuator offsets need a Box action space, got {space}")
         self.rng = np.random.default_rng(seed)
-        self.low = np.asarray(venv.action_space.low, dtype=np.float32)
-        self.high = np.asarray(venv.action_space.high, dtype=np.float32)
+        self.low = np.asarray(space.low, dtype=np.float32)
+        self.high = np.asarray(space.high, dtype=np.float32)
         self.offsets = self._draw(venv.num_envs)
 
     def _draw(self, count: int) -> np.ndarray:
