@@ -113,7 +113,7 @@ def run_eval(job: Job, ctx: JobContext, registry: PolicyRegistry) -> dict[str, A
     eval_config = EvalConfig(**config.get("eval", {}))
     if config.get("policy_id") is not None:
         policy_row = registry.get(int(config["policy_id"]))
-        sb3 = _load_sb3_policy(registry, policy_row.id, policy_row.algo)  # type: ignore[arg-type]
+        sb3 = load_sb3_policy(registry, policy_row.id, policy_row.algo)  # type: ignore[arg-type]
         metrics = evaluate(
             lambda: sb3_policy_callable(sb3),
             policy_row.task,
@@ -145,7 +145,8 @@ def _stop_check(ctx: JobContext) -> Callable[[int, int], None]:
     return lambda done, total: ctx.raise_if_cancelled()
 
 
-def _load_sb3_policy(registry: PolicyRegistry, policy_id: int, algo: str) -> Any:
+def load_sb3_policy(registry: PolicyRegistry, policy_id: int, algo: str) -> Any:
+    """A registered policy's SB3 policy, from its stored model file (evaluations of it)."""
     from stable_baselines3 import PPO, TD3
     from stable_baselines3.common.policies import ActorCriticPolicy
 

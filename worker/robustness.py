@@ -118,7 +118,7 @@ def robustness_report(data_dir: Path, policy_ids: list[int], out: Path, bullet_e
     from app.core.config import Settings
     from app.studio import Studio
     from worker.evaluation import sb3_policy_callable
-    from worker.jobs import _load_sb3_policy
+    from worker.jobs import load_sb3_policy
 
     studio = Studio(Settings(data_dir=data_dir))
     rows: list[dict[str, Any]] = []
@@ -126,7 +126,7 @@ def robustness_report(data_dir: Path, policy_ids: list[int], out: Path, bullet_e
         for policy_id in policy_ids:
             row = studio.policies.get(policy_id)
             assert row.algo is not None and row.task is not None
-            policy = _load_sb3_policy(studio.policies, policy_id, row.algo)
+            policy = load_sb3_policy(studio.policies, policy_id, row.algo)
             results = evaluate_robustness(
                 partial(sb3_policy_callable, policy), row.task, bullet_episodes=bullet_episodes
             )
