@@ -445,6 +445,10 @@ def _add_training(commands: argparse._SubParsersAction) -> None:
     robustness.add_argument("--bullet-episodes", type=_positive_int, default=20, help="episodes on bullet (slow)")
     robustness.add_argument("--out", type=Path, required=True, help="the Markdown table (the JSON goes beside it)")
     robustness.set_defaults(handler=_run_experiment_robustness)
+    report = kinds.add_parser("report", help="rewrite a paper experiment's report from its results JSON")
+    report.add_argument("results", type=Path, help="the results_{task}.json that `dolly experiment paper` wrote")
+    report.add_argument("--out", type=Path, required=True, help="the folder for the report and its figure")
+    report.set_defaults(handler=_run_experiment_report)
 
 
 def _config_overrides(pairs: list[str]) -> dict[str, Any]:
@@ -559,6 +563,17 @@ def _run_experiment_paper(args: argparse.Namespace) -> int:
         print(f"dolly experiment paper: error: {error}", file=sys.stderr)
         return 2
     print(f"wrote {report}")
+    return 0
+
+
+def _run_experiment_report(args: argparse.Namespace) -> int:
+    from worker.experiments import rewrite_report
+
+    try:
+        print(f"wrote {rewrite_report(args.results, args.out)}")
+    except ValueError as error:
+        print(f"dolly experiment report: error: {error}", file=sys.stderr)
+        return 2
     return 0
 
 

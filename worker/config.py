@@ -190,6 +190,25 @@ class EvalConfig:
 
 
 @dataclass(frozen=True)
+class SelectionConfig:
+    """Which of the policies a run passes through it ends with (worker.algorithms.selection):
+    every `every` steps the policy is scored on episodes of its own, and the best is kept.
+    GAIL, PPO and TD3 alike; BC, which steps no env, ends with its last epoch."""
+
+    __pydantic_config__ = STRICT
+
+    every: Steps | None = 50_000
+    """Steps between scorings (the last policy is always scored); None: the run ends with
+    its last policy. 50k: about a second of evaluation per 50k steps, 2% of GAIL's time."""
+    episodes: Annotated[int, Field(ge=5, le=10_000)] = 50
+    """Selection episodes, in the evaluation's mix: a fifth each from left, centre and
+    right, the rest from random starts."""
+    seed: Seed = 20_000
+    """Their seeds start here: not the evaluation's (`eval.seed`), so the reported
+    evaluation is of shots the choice never saw."""
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """Everything a training job needs."""
 
@@ -229,6 +248,7 @@ class TrainConfig:
     bc: BCConfig = field(default_factory=BCConfig)
     td3: TD3Config = field(default_factory=TD3Config)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    selection: SelectionConfig = field(default_factory=SelectionConfig)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -259,7 +279,14 @@ class TrainConfig:
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> TrainConfig:
         """The config of a stored job; unknown keys are refused, missing ones default."""
-        nested = {"ppo": PPOConfig, "gail": GAILConfig, "bc": BCConfig, "td3": TD3Config, "eval": EvalConfig}
+        nested = {
+            "ppo": PPOConfig,
+            "gail": GAILConfig,
+            "bc": BCConfig,
+            "td3": TD3Config,
+            "eval": EvalConfig,
+            "selection": SelectionConfig,
+        }
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known
         if unknown:

@@ -94,6 +94,12 @@ def _run_one_by_one(
     return results
 
 
+def headline(overall: dict[str, Any]) -> dict[str, float]:
+    """The figures a summary is judged by: framed and completed rates, return, framing error."""
+    keys = ("framed_rate", "success_rate", "mean_return", "mean_final_second_framing_error")
+    return {key: float(overall[key]) for key in keys if key in overall}
+
+
 def _summary(results: list[EpisodeResult]) -> dict[str, Any]:
     """`summarize` plus every episode's return (tables pool them over seeds)."""
     return {**summarize(results), "episode_returns": [r.episode_return for r in results]}

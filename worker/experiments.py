@@ -357,23 +357,37 @@ def markdown_report(
 
 
 def per_seed_table(results: dict[str, Any]) -> list[str]:
-    """Framed / completed / return of every run, and of its BC warm start alone (the ablation)."""
+    """Framed / completed / return of every run, the checkpoint it kept and what the last
+    one framed (worker.algorithms.selection), and its BC warm start alone (the ablation)."""
     lines = [
-        "| run | seed | framed | completed | return | warm start alone: framed / completed / return |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| run | seed | framed | completed | return | kept at (last policy: framed / return) "
+        "| warm start alone: framed / completed / return |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for label, entry in results["runs"].items():
         for run in entry["seeds"]:
-            overall, warm = run["metrics"]["overall"], run["metrics"].get("warm_start")
+            metrics = run["metrics"]
+            overall, warm = metrics["overall"], metrics.get("warm_start")
             framed = f"{overall['framed_rate']:.0%}" if "framed_rate" in overall else "-"
             ablation = (
                 f"{warm['framed_rate']:.0%} / {warm['success_rate']:.0%} / {warm['mean_return']:.2f}" if warm else "-"
             )
             lines.append(
                 f"| {label} | {run['seed']} | {framed} | {overall['success_rate']:.0%} | "
-                f"{overall['mean_return']:.2f} | {ablation} |"
+                f"{overall['mean_return']:.2f} | {_kept(metrics.get('selection'))} | {ablation} |"
             )
     return lines
+
+
+def _kept(selection: dict[str, Any] | None) -> str:
+    """ "600k (1000k: 0% / 3.51)": the kept checkpoint, and the last one when it differs."""
+    if not selection:
+        return "-"
+    kept = f"{selection['chosen_steps'] // 1000}k"
+    last = selection.get("last_policy")
+    if last is None:
+        return f"{kept} (the last)"
+    return f"{kept} ({int(last['steps']) // 1000}k: {last['framed_rate']:.0%} / {last['mean_return']:.2f})"
 
 
 def write_report(out: Path, config: ExperimentConfig, results: dict[str, Any], command: str, wall_s: float) -> Path:
@@ -398,6 +412,20 @@ def write_report(out: Path, config: ExperimentConfig, results: dict[str, Any], c
         )
     )
     return out / f"results_{config.task}.md"
+
+
+def rewrite_report(results_json: Path, out: Path) -> Path:
+    """The report (Markdown, figure, JSON) of a finished experiment again, from its results
+    JSON: what `write_report` makes of the same runs with today's tables."""
+    try:
+        saved = json.loads(results_json.read_text())
+        config_data = dict(saved["config"])
+        results, command, wall_s = saved["results"], saved["command"], float(saved["wall_s"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{results_json} is not the results JSON of `dolly experiment paper`: {error}") from error
+    for name in ("algos", "diversity"):
+        config_data[name] = tuple(config_data[name])
+    return write_report(out, ExperimentConfig(**config_data), results, command, wall_s)
 
 
 # -- entry points ----------------------------------------------------------------------

@@ -85,6 +85,8 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
         warm_start = getattr(learner, "warm_start_metrics", None)
         if warm_start is not None:
             metrics["warm_start"] = warm_start  # the ablation: BC's start alone, before GAIL
+        if learner.selection_summary is not None:
+            metrics["selection"] = learner.selection_summary  # which policy, and the last one's figures
         metrics["onnx_parity"] = parity
         artifacts = registry.store_artifacts(policy.id, {"model": model, "onnx": onnx, "contract": contract})
         registry.update(policy.id, metrics=metrics, artifacts=artifacts)

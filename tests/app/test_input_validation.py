@@ -129,6 +129,8 @@ PPO = {"algo": "ppo", "task": "base"}
         ({**PPO, "config": {"gail": {"generator_reward": "x" * 1000}}}, ["body", "config", "gail", "generator_reward"]),
         ({**PPO, "config": {"start": "P9"}}, ["body", "config", "start"]),
         ({**PPO, "config": {"eval": {"episodes": 0}}}, ["body", "config", "eval", "episodes"]),
+        ({**PPO, "config": {"selection": {"every": 0}}}, ["body", "config", "selection", "every"]),
+        ({**PPO, "config": {"selection": {"episodes": 1}}}, ["body", "config", "selection", "episodes"]),
         ({**PPO, "config": {"start": "x" * 1_000_000}}, ["body", "config"]),
         ({"kind": "experiment", "config": {"seeds": "x"}}, ["body", "config", "seeds"]),
         ({"kind": "experiment", "config": {"algos": ["sac"]}}, ["body", "config", "algos", 0]),

@@ -32,6 +32,7 @@ TINY = {
     "bc": {"n_epochs": 3},
     "gail": {"demo_batch_size": 128, "gen_replay_buffer_capacity": 512},
     "eval": {"episodes": 6, "per_canonical_start": 1},
+    "selection": {"every": 2048, "episodes": 5},
 }
 """Tiny configs (as SB3's own tests use): the pipeline runs end to end in seconds."""
 
@@ -146,3 +147,24 @@ def wait_for_job(api: LoopbackClient, job_id: int, done: Callable[[dict], bool],
 
 def finished(job: dict) -> bool:
     return job["status"] in ("succeeded", "failed", "cancelled")
+
+
+@pytest.fixture(scope="session")
+def paper_demos(tmp_path_factory) -> dict[str, list]:
+    """The 25 high-diversity demos per task that `dolly experiment paper` records."""
+    from app.core.config import Settings
+    from app.seeding import seed_demos
+    from app.studio import Studio
+    from worker.experiments import DIVERSITY_LEVELS, level_seed
+
+    studio = Studio(Settings(data_dir=tmp_path_factory.mktemp("paper-demos") / "data"))
+    try:
+        seed = level_seed(DIVERSITY_LEVELS.index("high"))
+        return {
+            task: [
+                studio.library.load(d).to_imitation() for d in seed_demos(studio.library, task, 25, "high", seed=seed)
+            ]
+            for task in ("base", "full")
+        }
+    finally:
+        studio.close()

@@ -136,27 +136,6 @@ def test_each_training_episode_meets_its_own_actuator_offset():
         ActuatorOffsetVec(BatchedDollyInVecEnv(1, task="full"), magnitude=float("nan"))
 
 
-@pytest.fixture(scope="module")
-def paper_demos(tmp_path_factory) -> dict[str, list]:
-    """The 25 high-diversity demos per task that `dolly experiment paper` records."""
-    from app.core.config import Settings
-    from app.seeding import seed_demos
-    from app.studio import Studio
-    from worker.experiments import DIVERSITY_LEVELS, level_seed
-
-    studio = Studio(Settings(data_dir=tmp_path_factory.mktemp("paper-demos") / "data"))
-    try:
-        seed = level_seed(DIVERSITY_LEVELS.index("high"))
-        return {
-            task: [
-                studio.library.load(d).to_imitation() for d in seed_demos(studio.library, task, 25, "high", seed=seed)
-            ]
-            for task in ("base", "full")
-        }
-    finally:
-        studio.close()
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(("task", "seed", "steps"), [("full", 0, 60_000), ("base", 1, 80_000)])
 def test_gail_frames_the_shot_in_each_task_at_a_small_budget(paper_demos, task, seed, steps, tmp_path):

@@ -61,6 +61,12 @@ def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, 
         assert metrics, "the job reported no learning curve"
         logs = [line["message"] for line in api.get(f"/api/jobs/{job_id}/logs").json()]
         assert any("ONNX parity" in line for line in logs)
+        if algo in ("gail", "ppo"):
+            # The run kept the best of the policies scored every 2,048 steps, the last included.
+            selection = policy["metrics"]["selection"]
+            scored = [int(point["steps"]) for point in selection["history"]]
+            assert len(scored) >= 2 and scored[-1] >= 4096 and selection["chosen_steps"] in scored
+            assert ("last_policy" in selection) == (selection["chosen_steps"] != scored[-1])
         if algo == "gail":
             assert "disc_loss" in metrics[-1]["values"] and "disc_acc" in metrics[-1]["values"]
             # The ablation: the BC warm start alone, evaluated before GAIL's first step.

@@ -32,6 +32,9 @@ def test_the_presets_are_the_configs_the_experiments_ran(preset, task):
             )
             # Changed a default since? Rerun the experiment (docs/results.md has the commands).
             assert config == train_config(button), f"{label} seed {run['seed']} ran another config"
+            # Field for field, so that a field added since (which from_json would default) fails too.
+            queued = json.loads(json.dumps(train_config(button).to_json()))
+            assert run["config"] == queued, f"{label} seed {run['seed']} predates a config field"
             assert config.total_timesteps == TRAIN_PRESETS[preset]["total_timesteps"]
 
 

@@ -14,6 +14,8 @@ from worker.context import JobContext
 
 class Learner(abc.ABC):
     algo: str
+    selection_summary: dict[str, Any] | None = None
+    """Which policy the run ended with and why (worker.algorithms.selection), when it chose."""
 
     def __init__(self, config: TrainConfig, ctx: JobContext, demonstrations: list[Any] | None = None) -> None:
         self.config = config
@@ -49,6 +51,7 @@ class SB3Learner(Learner):
     """An SB3 algorithm trained on the handcrafted reward (PPO, TD3), resumable."""
 
     model: Any
+    selection: Any  # worker.algorithms.selection.BestPolicySelection (imported where it runs)
 
     @abc.abstractmethod
     def _make(self, venv: Any) -> Any:
@@ -60,25 +63,38 @@ class SB3Learner(Learner):
 
     def train(self) -> None:
         from worker.algorithms.common import ProgressCallback, make_venv, read_state
+        from worker.algorithms.selection import BestPolicySelection
 
         config, ctx = self.config, self.ctx
         venv = make_venv(config, config.seed)
-        if read_state(ctx.checkpoint_dir):
+        self.selection = BestPolicySelection(config)
+        state = read_state(ctx.checkpoint_dir)
+        if state:
             self.model = self._load(venv)
+            self.selection.restore(ctx.checkpoint_dir, state.get("selection", {}))
             ctx.log(f"resumed from the checkpoint at {self.model.num_timesteps} steps")
         else:
             self.model = self._make(venv)
-        callback = ProgressCallback(ctx, config, config.total_timesteps, checkpoint=self._checkpoint)
+        callback = ProgressCallback(
+            ctx, config, config.total_timesteps, checkpoint=self._checkpoint, selection=self.selection
+        )
         remaining = config.total_timesteps - self.model.num_timesteps
         if remaining > 0:  # SB3 counts `learn`'s budget from where the model is
             self.model.learn(remaining, callback=callback, reset_num_timesteps=False)
         callback.report()
         venv.close()
         ctx.raise_if_cancelled()
+        self.selection_summary = self.selection.finish(self.model.num_timesteps, self.model.policy)
 
     def _checkpoint(self) -> None:
         self._save_zip_atomically(self.model, self.ctx.checkpoint_dir / "model.zip")
-        self.ctx.commit_checkpoint({"timesteps": self.model.num_timesteps})
+        self.ctx.commit_checkpoint(self._checkpoint_state())
+
+    def _checkpoint_state(self) -> dict[str, Any]:
+        """The checkpoint's state: its step count and the selection so far (whose best
+        weights this writes into the checkpoint folder)."""
+        folder = self.ctx.checkpoint_dir
+        return {"timesteps": self.model.num_timesteps, "selection": self.selection.save(folder)}
 
     @property
     def policy(self) -> BasePolicy:

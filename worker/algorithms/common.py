@@ -14,6 +14,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
+from worker.algorithms.selection import BestPolicySelection
 from worker.config import TrainConfig
 from worker.context import CHECKPOINT_STATE, JobContext
 
@@ -61,11 +62,9 @@ def make_venv(config: TrainConfig, seed: int, shot_ends: str = "terminate") -> V
 
 
 class ProgressCallback(BaseCallback):
-    """Reports progress and the learning curve, honours cancellation, writes checkpoints.
-
-    `timesteps_of` maps the model's step count to the job's (GAIL's generator counts its
-    own steps; they are the job's). `checkpoint` is called every `checkpoint_every` steps.
-    """
+    """Reports progress and the learning curve, honours cancellation, scores the policy
+    for `selection` when it is due, writes checkpoints (`checkpoint` is called every
+    `checkpoint_every` steps, after the scoring, so that the checkpoint holds it)."""
 
     def __init__(
         self,
@@ -74,10 +73,12 @@ class ProgressCallback(BaseCallback):
         total_timesteps: int,
         checkpoint: Callable[[], None] | None = None,
         extra_values: Callable[[], dict[str, float]] | None = None,
+        selection: BestPolicySelection | None = None,
     ) -> None:
         super().__init__()
         self.ctx, self.config, self.total = ctx, config, total_timesteps
         self.checkpoint = checkpoint
+        self.selection = selection
         self.extra_values = extra_values
         self.successes: deque[float] = deque(maxlen=100)
         self._last_report = 0
@@ -96,6 +97,11 @@ class ProgressCallback(BaseCallback):
         steps = self.model.num_timesteps
         if steps - self._last_report >= self.config.report_every:
             self.report()
+        if self.selection is not None and self.selection.due(steps):
+            point = self.selection.consider(steps, self.model.policy)
+            self.ctx.log(
+                f"selection at {steps} steps: framed {point['framed_rate']:.0%}, return {point['mean_return']:.2f}"
+            )
         if self.checkpoint is not None and steps - self._last_checkpoint >= self.config.checkpoint_every:
             self._last_checkpoint = steps
             self.checkpoint()

@@ -33,6 +33,7 @@ from worker.algorithms.discriminator import DiscriminatorLogit, make_discriminat
 from worker.algorithms.horizon import FailureIsAbsorbingVec
 from worker.algorithms.perturbation import ActuatorOffsetVec
 from worker.algorithms.ppo import make_ppo
+from worker.algorithms.selection import BestPolicySelection
 
 DISC_STATS = ("disc_loss", "disc_acc", "disc_acc_expert", "disc_acc_gen", "disc_entropy")
 
@@ -96,14 +97,10 @@ class ShuffledDemoBatches:
             )
 
 
-def _headline(overall: dict[str, Any]) -> dict[str, float]:
-    keys = ("framed_rate", "success_rate", "mean_return", "mean_final_second_framing_error")
-    return {key: float(overall[key]) for key in keys if key in overall}
-
-
 class GAILLearner(Learner):
     algo = "gail"
     gen_algo: PPO
+    selection: BestPolicySelection
     warm_start_metrics: dict[str, float] | None = None
     """The evaluation of the BC warm start alone (its headline figures), when there is one."""
 
@@ -117,6 +114,8 @@ class GAILLearner(Learner):
             venv = ActuatorOffsetVec(venv, settings.actuator_offset, seed=config.seed)
         state = read_state(ctx.checkpoint_dir)
         self.warm_start_metrics = state.get("warm_start")
+        self.selection = BestPolicySelection(config)
+        self.selection.restore(ctx.checkpoint_dir, state.get("selection", {}))
         if state:
             self.gen_algo = PPO.load(str(ctx.checkpoint_dir / "generator.zip"), env=venv, device="cpu")
             ctx.log(f"resumed from the checkpoint at {self.gen_algo.num_timesteps} steps")
@@ -146,7 +145,9 @@ class GAILLearner(Learner):
             trainer.venv_train = FailureIsAbsorbingVec(trainer.venv_train, config.ppo.gamma)
             self.gen_algo.set_env(trainer.venv_train)
         disc: dict[str, float] = {}
-        progress = ProgressCallback(ctx, config, config.total_timesteps, extra_values=lambda: dict(disc))
+        progress = ProgressCallback(
+            ctx, config, config.total_timesteps, extra_values=lambda: dict(disc), selection=self.selection
+        )
         trainer.gen_callback = CallbackList([c for c in (trainer.gen_callback, progress) if c is not None])  # type: ignore[assignment]
         round_steps = trainer.gen_train_timesteps
         last_checkpoint = self.gen_algo.num_timesteps
@@ -162,18 +163,19 @@ class GAILLearner(Learner):
         progress.report()
         venv.close()
         ctx.raise_if_cancelled()
+        self.selection_summary = self.selection.finish(self.gen_algo.num_timesteps, self.gen_algo.policy)
 
     def _warm_start(self) -> None:
         """BC on the demos into the generator's policy, then the ablation: the evaluation of
         the warm-started policy alone, before any GAIL step (what GAIL must improve on)."""
-        from worker.evaluation import evaluate, sb3_policy_callable
+        from worker.evaluation import evaluate, headline, sb3_policy_callable
 
         config, epochs = self.config, self.config.gail.bc_warm_start_epochs
         self.ctx.log(f"warm start: {epochs} epochs of BC on the demos")
         warm = make_bc(self.gen_algo.policy, self.demonstrations, config.bc, config.seed)
         warm.train(n_epochs=epochs, progress_bar=False, log_interval=10**9)
         metrics = evaluate(lambda: sb3_policy_callable(self.gen_algo.policy), config.task, config.eval)
-        self.warm_start_metrics = {"epochs": epochs, **_headline(metrics["overall"])}
+        self.warm_start_metrics = {"epochs": epochs, **headline(metrics["overall"])}
         self.ctx.log(
             f"the warm start alone: framed {self.warm_start_metrics['framed_rate']:.0%}, "
             f"completed {self.warm_start_metrics['success_rate']:.0%}, "
@@ -186,7 +188,10 @@ class GAILLearner(Learner):
         tmp = folder / "reward_net.partial.pt"
         torch.save(self.reward_net.state_dict(), tmp)
         tmp.replace(folder / "reward_net.pt")
-        state: dict[str, Any] = {"timesteps": self.gen_algo.num_timesteps}
+        state: dict[str, Any] = {
+            "timesteps": self.gen_algo.num_timesteps,
+            "selection": self.selection.save(folder),
+        }
         if self.warm_start_metrics is not None:
             state["warm_start"] = self.warm_start_metrics  # a resumed job still reports it
         self.ctx.commit_checkpoint(state)

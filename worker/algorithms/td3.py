@@ -48,4 +48,4 @@ class TD3Learner(SB3Learner):
         tmp = folder / "replay_buffer.partial.pkl"
         self.model.save_replay_buffer(str(tmp))
         tmp.replace(folder / "replay_buffer.pkl")
-        self.ctx.commit_checkpoint({"timesteps": self.model.num_timesteps})
+        self.ctx.commit_checkpoint(self._checkpoint_state())

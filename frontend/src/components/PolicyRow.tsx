@@ -1,7 +1,18 @@
 import { POLICY_FILES, policyFileUrl } from "../api/training";
 import type { Policy } from "../api/types";
 import { stepsLabel } from "../training/jobRequests";
-import { framedText, isEvaluated, metric, onnxParity, outcomesText, pct, warmStart, warmStartText } from "../training/policyMetrics";
+import {
+  framedText,
+  isEvaluated,
+  metric,
+  onnxParity,
+  outcomesText,
+  pct,
+  selection,
+  selectionText,
+  warmStart,
+  warmStartText,
+} from "../training/policyMetrics";
 import { compact, num, shortDate } from "./format";
 import { useBlocked } from "../auth/useAuth";
 
@@ -28,6 +39,8 @@ export function PolicyRow({
   const parity = onnxParity(m);
   const evaluated = isEvaluated(m);
   const warm = warmStart(m);
+  const chosen = selection(m);
+  const chosenText = chosen && selectionText(chosen, stepsLabel);
   // Drawing rollouts changes the 3D view (operator); the SB3 zip is a pickle: admins only.
   const blocked = useBlocked("operator");
   const modelBlocked = useBlocked("admin");
@@ -65,6 +78,11 @@ export function PolicyRow({
         {warm && (
           <div class="muted small-text nowrap" data-testid="policy-warm-start">
             {warmStartText(warm)}
+          </div>
+        )}
+        {chosenText && (
+          <div class="muted small-text nowrap" data-testid="policy-selection">
+            {chosenText}
           </div>
         )}
       </td>

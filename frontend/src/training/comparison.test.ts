@@ -1,7 +1,7 @@
 import { describe, expect, it } from "vitest";
 import type { Policy } from "../api/types";
 import { bestIndices, comparisonRows } from "./comparison";
-import { framedText, metric, notReadyText, onnxParity, outcomesText, warmStart, warmStartText } from "./policyMetrics";
+import { framedText, metric, notReadyText, onnxParity, outcomesText, selection, selectionText, warmStart, warmStartText } from "./policyMetrics";
 
 function policy(id: number, overall: Record<string, unknown> | null, byStart: Record<string, unknown> = {}, extra = {}): Policy {
   return {
@@ -114,6 +114,20 @@ describe("policyMetrics", () => {
     expect(warmStartText({ epochs: null, framedRate: null, successRate: null, meanReturn: null })).toBe("warm start alone: framed not measured");
     expect(warmStart({})).toBeNull();
     expect(warmStart({ warm_start: [1] })).toBeNull();
+  });
+
+  it("says which checkpoint a run kept, and nothing when it kept its last", () => {
+    const label = (steps: number) => `${steps / 1000}k`;
+    const drifted = selection({
+      selection: { chosen_steps: 600_000, last_policy: { steps: 1_000_000, framed_rate: 0, mean_return: 3.5 } },
+    });
+    expect(drifted).toEqual({ chosenSteps: 600_000, lastPolicy: { steps: 1_000_000, framedRate: 0, meanReturn: 3.5 } });
+    expect(selectionText(drifted!, label)).toBe("kept the policy of 600k steps; the last (1000k) framed 0%");
+    const kept = selection({ selection: { chosen_steps: 1_000_000 } });
+    expect(kept).toEqual({ chosenSteps: 1_000_000, lastPolicy: null });
+    expect(selectionText(kept!, label)).toBeNull();
+    expect(selection({})).toBeNull();
+    expect(selection({ selection: { chosen_steps: "600k" } })).toBeNull();
   });
 
   it("says why a policy is not ready, and nothing for a ready one", () => {

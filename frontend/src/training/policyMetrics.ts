@@ -1,6 +1,6 @@
 // Reading a policy's evaluation (PolicyPublic.metrics, free-form JSON in the spec):
 // `overall` and `by_start[group]` hold worker.evaluation's summaries, `warm_start` the
-// BC warm start's own (GAIL). Anything missing or of the wrong type reads as null (a
+// BC warm start's own (GAIL), `selection` which checkpoint the run kept. Anything missing or of the wrong type reads as null (a
 // policy evaluated by an older worker, say: it has no `framed_rate`). Whether a policy is
 // ready to deploy is the server's word (PolicyPublic.ready and .readiness, app.policies).
 import type { Policy } from "../api/types";
@@ -102,6 +102,37 @@ export function warmStartText(warm: WarmStart): string {
   const framed = warm.framedRate === null ? "not measured" : pct(warm.framedRate);
   const completed = warm.successRate === null ? "" : `, completed ${pct(warm.successRate)}`;
   return `warm start alone${epochs}: framed ${framed}${completed}`;
+}
+
+/** Which of the policies the run passed through it kept (worker.algorithms.selection). */
+export interface Selection {
+  chosenSteps: number;
+  /** The policy the run ended with, on the evaluation's episodes, when it was not the one kept. */
+  lastPolicy: { steps: number | null; framedRate: number | null; meanReturn: number | null } | null;
+}
+
+export function selection(metrics: Policy["metrics"]): Selection | null {
+  const chosen = record(metrics["selection"]);
+  const steps = finite(chosen?.["chosen_steps"]);
+  if (!chosen || steps === null) return null;
+  const last = record(chosen["last_policy"]);
+  return {
+    chosenSteps: steps,
+    lastPolicy: last && {
+      steps: finite(last["steps"]),
+      framedRate: finite(last["framed_rate"]),
+      meanReturn: finite(last["mean_return"]),
+    },
+  };
+}
+
+/** "kept the policy of 600k steps; the last (1M) framed 0%"; null when the last was kept. */
+export function selectionText(chosen: Selection, stepsLabel: (steps: number) => string): string | null {
+  const last = chosen.lastPolicy;
+  if (!last) return null;
+  const when = last.steps === null ? "" : ` (${stepsLabel(last.steps)})`;
+  const framed = last.framedRate === null ? "not measured" : pct(last.framedRate);
+  return `kept the policy of ${stepsLabel(chosen.chosenSteps)} steps; the last${when} framed ${framed}`;
 }
 
 /** "not ready: frames 40% of evaluation shots, below 90%"; null for a ready policy. */
