@@ -191,6 +191,18 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
     agent.add_argument("--inferences", type=_positive_int, default=5000)
     agent.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     agent.set_defaults(handler=_run_bench_agent)
+    realtime = targets.add_parser("realtime", help="real-time twin runs from P1-P5 on a busy machine: watchdog stops")
+    realtime.add_argument(
+        "--policy", type=Path, help="a policy folder (policy.onnx, contract.json); default: a new one"
+    )
+    realtime.add_argument("--runs", type=_positive_int, default=20)
+    realtime.add_argument("--load", type=int, default=2, help="processes spinning on the cores meanwhile (0: none)")
+    realtime.add_argument(
+        "--frame-hz", type=float, default=10.0, help="camera frames sent per second, as the studio asks"
+    )
+    realtime.add_argument("--max-seconds", type=float, default=30.0, help="each run's limit")
+    realtime.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
+    realtime.set_defaults(handler=_run_bench_realtime)
 
 
 def _run_bench_env(args: argparse.Namespace) -> int:
@@ -248,6 +260,20 @@ def _run_bench_agent(args: argparse.Namespace) -> int:
         policy = args.policy or _fresh_policy_folder(Path(folder))
         report = bench_agent(policy, inferences=args.inferences, seconds=args.seconds)
     print(format_agent_report(report) if args.table else json.dumps(report, indent=2))
+    return 0
+
+
+def _run_bench_realtime(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from robot.agent.bench import bench_realtime_runs, format_realtime_report
+
+    with tempfile.TemporaryDirectory(prefix="dolly-bench-realtime-") as folder:
+        policy = args.policy or _fresh_policy_folder(Path(folder))
+        report = bench_realtime_runs(
+            policy, runs=args.runs, load=max(0, args.load), frame_hz=args.frame_hz, max_seconds=args.max_seconds
+        )
+    print(format_realtime_report(report) if args.table else json.dumps(report, indent=2))
     return 0
 
 
@@ -687,14 +713,13 @@ def _run_demos_seed(args: argparse.Namespace) -> int:
 
 def _run_demos_list(args: argparse.Namespace) -> int:
     from app.filters import DemoFilter
-    from app.library import public
 
     studio = _studio()
     try:
         demos, total = studio.library.search(
             DemoFilter(task=args.task, tag=args.tag, trash=args.trash), limit=args.limit
         )
-        rows = [public(d) for d in demos]
+        rows = studio.library.public_demos(demos)  # as the API answers them, outlier peers included
     finally:
         studio.close()
     if args.json:

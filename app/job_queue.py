@@ -21,16 +21,33 @@ from collections.abc import Sequence
 from datetime import timedelta
 from typing import Any
 
+from pydantic import ValidationError
 from sqlalchemy import bindparam, text
 from sqlmodel import col, select
 from sqlmodel.sql.sqltypes import UTCDateTime
 
 from app.core.db import Database, retry_on_disconnect
-from app.models import FINISHED_STATUSES, Job, JobKind, JobLog, JobMetric, JobStatus, utc_now
+from app.models import FINISHED_STATUSES, Job, JobKind, JobLog, JobMetric, JobPhase, JobStatus, utc_now
 
 STALE_AFTER_S = 30.0
 """A running job whose heartbeat is older than this has lost its worker."""
 MAX_ERROR_CHARS = 8_000
+"""A log line (a traceback) is cut to this."""
+MAX_SENTENCE_CHARS = 400
+"""A failed job's `error` is cut to this: one sentence, which the Jobs page shows in a cell."""
+
+
+def failure_sentence(error: BaseException) -> str:
+    """What a failed job's `error` says: one line a person can read, "the job failed:
+    <the exception's message>", never a traceback (that goes to the job's log). A
+    validation error says each of its messages; an exception with no message, its type."""
+    if isinstance(error, ValidationError):
+        message = "; ".join(item["msg"].removeprefix("Value error, ") for item in error.errors())
+    else:
+        lines = str(error).strip().splitlines()
+        message = lines[0].strip() if lines else type(error).__name__
+    sentence = f"the job failed: {message}"
+    return sentence if len(sentence) <= MAX_SENTENCE_CHARS else sentence[: MAX_SENTENCE_CHARS - 1] + "…"
 
 
 class JobNotFoundError(LookupError):
@@ -123,7 +140,7 @@ class JobQueue:
         skip_locked = " FOR UPDATE SKIP LOCKED" if self.db.dialect == "postgresql" else ""
         statement = text(
             "UPDATE jobs SET status = 'running', worker_id = :worker, attempts = attempts + 1, "
-            "heartbeat_at = :now, started_at = COALESCE(started_at, :now) "
+            "heartbeat_at = :now, started_at = COALESCE(started_at, :now), phase = NULL "
             "WHERE id = (SELECT id FROM jobs WHERE status = 'queued' AND cancel_requested = :no "
             f"AND kind IN ({kind_list}) ORDER BY id LIMIT 1{skip_locked}) AND status = 'queued' RETURNING id"
         ).bindparams(bindparam("now", type_=UTCDateTime()))  # stored as the ORM stores times
@@ -160,6 +177,17 @@ class JobQueue:
             job.timesteps_done = timesteps
             session.add(job)
             session.add(JobMetric(job_id=job_id, timesteps=timesteps, values=clean))
+            session.commit()
+
+    @retry_on_disconnect()
+    def set_phase(self, job_id: int, phase: JobPhase) -> None:
+        """Record the phase the job is in now (`worker.context.JobContext.phase`)."""
+        with self.db.session() as session:
+            job = session.get(Job, job_id)
+            if job is None:
+                raise JobNotFoundError(f"no job {job_id}")
+            job.phase = phase.model_dump(mode="json")
+            session.add(job)
             session.commit()
 
     @retry_on_disconnect()
@@ -207,14 +235,17 @@ class JobQueue:
         return done
 
     def fail(self, job_id: int, error: BaseException | str) -> Job:
+        """Mark the job failed. An exception's `error` is one sentence (`failure_sentence`);
+        its traceback goes to the log at debug level, which the job's page keeps behind a
+        "details" disclosure. A string is taken as the sentence."""
         if isinstance(error, BaseException):
-            detail = "".join(traceback.format_exception_only(type(error), error)).strip()
+            detail = said = failure_sentence(error)  # "the job failed: ..."
             trace = "".join(traceback.format_exception(type(error), error, error.__traceback__))
-            self.log(job_id, trace, level="error")
+            self.log(job_id, trace, level="debug")
         else:
-            detail = error
+            detail, said = error, f"failed: {error}"
         done = self._finish(job_id, JobStatus.failed, error=detail[:MAX_ERROR_CHARS])
-        self.log(job_id, f"failed: {detail}", level="error")
+        self.log(job_id, said, level="error")
         return done
 
     @retry_on_disconnect()

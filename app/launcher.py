@@ -157,7 +157,7 @@ def run_studio(
     if with_viewer:
         from app.viewer import StudioViewer
 
-        studio.viewer = StudioViewer(host=settings.host, port=settings.viewer_port)
+        studio.viewer = StudioViewer(host=settings.host, port=settings.viewer_port, dev_panel=settings.viewer_dev_panel)
         app.state.teleop.on_tick = studio.viewer.follow
     # The twin stops its robot on SIGTERM (a run in progress ends stopped); the worker puts
     # its job back in the queue, checkpointed.

@@ -46,6 +46,7 @@ from app.models import (
     DemoStatus,
     DemoTagLink,
     DemoUpdate,
+    OutlierPeers,
     Tag,
     utc_now,
 )
@@ -66,9 +67,9 @@ class ConflictError(RuntimeError):
     """The request conflicts with the library's state: the API answers 409."""
 
 
-def public(demo: Demo) -> DemoPublic:
+def public(demo: Demo, outlier_peers: OutlierPeers | None = None) -> DemoPublic:
     data = demo.model_dump(exclude={"file_path", "recorder_pid", "recorder_host"})
-    return DemoPublic(**data, tags=sorted(tag.name for tag in demo.tags))
+    return DemoPublic(**data, tags=sorted(tag.name for tag in demo.tags), outlier_peers=outlier_peers)
 
 
 def _process_alive(pid: int) -> bool:
@@ -493,6 +494,9 @@ class DemoLibrary:
             demo.updated_at = utc_now()
             session.add(demo)
             session.commit()
+            task = demo.task
+        if "operator" in fields and self.outliers_by_operator:
+            self.refresh_outliers(task)  # the demo changed peer group
         return self.get(demo_id)
 
     def bulk_tag(self, ids: Sequence[int], add: Sequence[str], remove: Sequence[str]) -> int:
@@ -574,7 +578,39 @@ class DemoLibrary:
         self.storage.delete(self.partial_key(demo_id))
 
     # -- quality ------------------------------------------------------------------------
+    @property
+    def outliers_by_operator(self) -> bool:
+        return self.db.settings.outliers_by_operator
+
     def refresh_outliers(self, task: str) -> None:
-        """Judge every saved, untrashed demo of `task` against the others (`app.outliers`)."""
+        """Judge every saved, untrashed demo of `task` against its peers (`app.outliers`)."""
         with self.db.engine.begin() as connection:
-            outliers.refresh_outliers(connection, task)
+            outliers.refresh_outliers(connection, task, self.outliers_by_operator)
+
+    def refresh_all_outliers(self) -> None:
+        """Judge every task's demos afresh: verdicts stored under another rule (an older
+        studio, or `DOLLY_OUTLIERS_BY_OPERATOR` changed) follow the current one."""
+        with self.db.engine.begin() as connection:
+            for task in outliers.judged_tasks(connection):
+                outliers.refresh_outliers(connection, task, self.outliers_by_operator)
+
+    def public_demos(self, demos: Sequence[Demo]) -> list[DemoPublic]:
+        """The demos as the API answers them, each with the peers its outlier verdict
+        compared it with (one query for the whole page)."""
+        by_operator = self.outliers_by_operator
+        judged = {d.id: d for d in demos if d.status == DemoStatus.saved.value and d.deleted_at is None}
+        with self.db.engine.connect() as connection:
+            counts = outliers.peer_counts(connection, {d.task for d in judged.values()}, by_operator)
+        answers = []
+        for demo in demos:
+            peers = None
+            if demo.id in judged:
+                group = outliers.peer_group(demo.task, demo.source, demo.operator, by_operator)
+                peers = OutlierPeers(
+                    **group._asdict(), count=counts.get(group, 0), needed=outliers.MIN_DEMOS_FOR_OUTLIERS
+                )
+            answers.append(public(demo, peers))
+        return answers
+
+    def public_demo(self, demo: Demo) -> DemoPublic:
+        return self.public_demos([demo])[0]

@@ -153,6 +153,37 @@ class JobStatus(StrEnum):
 FINISHED_STATUSES = (JobStatus.succeeded.value, JobStatus.failed.value, JobStatus.cancelled.value)
 
 
+class JobPhaseName(StrEnum):
+    """The phases of a job, in the order a train job goes through them."""
+
+    loading_demos = "loading_demos"
+    """Reading the dataset version's demonstrations (GAIL, BC)."""
+    warm_start = "warm_start"
+    """GAIL's BC warm start, and the evaluation of it alone (the ablation)."""
+    training = "training"
+    """The learner's steps: the job's `progress` and `timesteps_done` count them."""
+    choosing = "choosing"
+    """Scoring the last policy and keeping the best one the run passed through."""
+    exporting = "exporting"
+    """Saving the model, exporting it to ONNX and checking the export against it."""
+    evaluating = "evaluating"
+    """The evaluation episodes (a train job's, or an eval job's whole work)."""
+
+
+class JobPhase(SQLModel):
+    """What a running job is doing now, and how far along that is: stored as JSON in
+    `Job.phase`, written by the worker (`worker.context.JobContext.phase`)."""
+
+    name: JobPhaseName
+    done: int
+    """Of `total`, in `unit`s (episodes evaluated, demos loaded)."""
+    total: int | None
+    """None: the phase is not counted (training is, by the job's own progress)."""
+    unit: str
+    started_at: datetime
+    """When the phase began (an ETA of the phase extrapolates from it)."""
+
+
 class Job(SQLModel, table=True):
     """A unit of work for a worker: train a policy, evaluate one, or run an experiment."""
 
@@ -175,8 +206,13 @@ class Job(SQLModel, table=True):
     """How many times a worker started it (more than 1: it was resumed after a worker died)."""
     cancel_requested: bool = False
     error: str | None = Field(default=None, max_length=20_000)
+    """Why it failed, in one sentence (`app.job_queue.failure_sentence`); the traceback is in
+    its log, at debug level."""
     artifacts: dict[str, Any] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
     policy_id: int | None = Field(default=None, index=True)
+    phase: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON, nullable=True))
+    """The phase it is in, or was in when it ended: a `JobPhase` as JSON; None before a
+    worker starts it (and for jobs from before phases)."""
 
 
 class JobMetric(SQLModel, table=True):
@@ -312,6 +348,22 @@ class Run(SQLModel, table=True):
 # -- API models -----------------------------------------------------------------------
 
 
+class OutlierPeers(SQLModel):
+    """What a demo's outlier verdict compared it with (`app.outliers`): the saved demos, not
+    in the trash, of its task and source, and of its operator when operators are compared
+    apart (`DOLLY_OUTLIERS_BY_OPERATOR`)."""
+
+    task: str
+    source: str
+    """`teleop` (a person's takes), `synthetic` (the scripted expert's) or `imported`."""
+    operator: str | None = None
+    """Set only when takes are compared with the same operator's alone."""
+    count: int
+    """Demos in the group, this one included."""
+    needed: int
+    """Demos a group needs before any of them is flagged: with fewer, nothing is."""
+
+
 class DemoPublic(DemoQuality, DemoCuration):
     id: int
     task: str
@@ -324,6 +376,9 @@ class DemoPublic(DemoQuality, DemoCuration):
     sha256: str
     size_bytes: int
     tags: list[str]
+    outlier_peers: OutlierPeers | None = None
+    """The demos the outlier verdict compared this one with; None for a demo not judged (not
+    saved, or in the trash)."""
 
 
 class DemoList(SQLModel):

@@ -1,4 +1,10 @@
-"""Outliers: which saved demos of a task stand out from the others, and on what.
+"""Outliers: which saved demos stand out from comparable ones, and on what.
+
+Comparable means the same task and the same source (`teleop`, `synthetic`, `imported`),
+and optionally the same operator (`DOLLY_OUTLIERS_BY_OPERATOR`): a person's takes are
+never judged against the scripted expert's, whose sticks move far more smoothly than a
+thumb can (their jerk alone would flag every human take). Each such peer group is judged
+on its own, and a verdict says which group it came from (`OutlierPeers`).
 
 A robust z-score, (value - median) / spread with spread = MAD / 0.6745 (so that it
 estimates a standard deviation), beyond `OUTLIER_Z` flags a metric. Median and MAD
@@ -7,23 +13,26 @@ spread. Each metric's rule says whether unusually low values count too and floor
 spread, so a crowd of near-identical takes cannot turn a tiny difference into an
 outlier.
 
-Refreshing reads the metric columns of a task in one query and judges them with numpy,
-then writes only the rows whose verdict changed: milliseconds with thousands of demos.
+Refreshing reads the metric columns of each peer group in one query and judges them with
+numpy, then writes only the rows whose verdict changed: milliseconds with thousands of
+demos.
 """
 
 from __future__ import annotations
 
 import json
+import re
+from collections.abc import Iterable, Mapping
 from typing import NamedTuple
 
 import numpy as np
-from sqlalchemy import text
+from sqlalchemy import bindparam, text
 from sqlalchemy.engine import Connection
 
 OUTLIER_Z = 3.5
 """Robust z-score beyond which a metric is flagged (Iglewicz and Hoaglin's cut-off)."""
 MIN_DEMOS_FOR_OUTLIERS = 5
-"""With fewer demos of a task there is no 'usual' to stand out from."""
+"""With fewer comparable demos there is no 'usual' to stand out from."""
 MAD_TO_SIGMA = 0.6745
 
 
@@ -46,18 +55,52 @@ OUTLIER_RULES: dict[str, OutlierRule] = {
 }
 OUTLIER_METRICS = tuple(OUTLIER_RULES)
 
-# The demos judged: saved, not in the trash, of one task.
-_SCOPE = "task = :task AND status = 'saved' AND deleted_at IS NULL"
+# The demos judged: saved, not in the trash.
+_JUDGED = "status = 'saved' AND deleted_at IS NULL"
 
 
-def find_outliers(connection: Connection, task: str) -> dict[int, list[str]]:
-    """Demo id -> the metrics on which it is an outlier, for the saved demos of `task`."""
+class PeerGroup(NamedTuple):
+    """The demos a demo is compared with: saved and untrashed, of one task and one source,
+    and of one operator when operators are compared apart (`operator` None: any)."""
+
+    task: str
+    source: str
+    operator: str | None = None
+
+
+def peer_group(task: str, source: str, operator: str, by_operator: bool) -> PeerGroup:
+    """The group a demo of this task, source and operator is judged in."""
+    return PeerGroup(task, source, operator if by_operator else None)
+
+
+def _groups(connection: Connection, task: str, by_operator: bool) -> list[PeerGroup]:
+    """The peer groups of `task` that hold at least one judged demo."""
+    columns = "source, operator" if by_operator else "source"
+    rows = connection.execute(
+        text(f"SELECT DISTINCT {columns} FROM demos WHERE task = :task AND {_JUDGED}"), {"task": task}
+    ).all()
+    return [PeerGroup(task, row[0], row[1] if by_operator else None) for row in rows]
+
+
+def _where(group: PeerGroup) -> tuple[str, dict[str, str]]:
+    """The SQL condition selecting `group`'s judged demos, and its parameters."""
+    where = f"task = :task AND source = :source AND {_JUDGED}"
+    parameters = {"task": group.task, "source": group.source}
+    if group.operator is not None:
+        where += " AND operator = :operator"
+        parameters["operator"] = group.operator
+    return where, parameters
+
+
+def judge_group(connection: Connection, group: PeerGroup) -> dict[int, list[str]]:
+    """Demo id -> the metrics on which it is an outlier among the demos of `group`."""
+    where, parameters = _where(group)
     # One query for the metric columns, read through the driver's cursor as plain tuples
     # straight into numpy: thousands of rows, few Python objects for the collector.
     cursor = connection.connection.cursor()
     try:
-        query = f"SELECT id, {', '.join(OUTLIER_METRICS)} FROM demos WHERE {_SCOPE}"
-        cursor.execute(_driver_query(connection, query), {"task": task})
+        query = f"SELECT id, {', '.join(OUTLIER_METRICS)} FROM demos WHERE {where}"
+        cursor.execute(_driver_query(connection, query), parameters)
         table = np.array(cursor.fetchall(), dtype=float)  # NULL becomes NaN
     finally:
         cursor.close()
@@ -81,32 +124,66 @@ def find_outliers(connection: Connection, task: str) -> dict[int, list[str]]:
     return reasons
 
 
+def find_outliers(connection: Connection, task: str, by_operator: bool = False) -> dict[int, list[str]]:
+    """Demo id -> the metrics on which it is an outlier, for the saved demos of `task`,
+    each judged within its peer group only."""
+    reasons: dict[int, list[str]] = {}
+    for group in _groups(connection, task, by_operator):
+        reasons.update(judge_group(connection, group))
+    return reasons
+
+
 def _driver_query(connection: Connection, query: str) -> str:
-    """`query` with its `:task` parameter in the driver's style: sqlite3 reads `:name`,
+    """`query` with its `:name` parameters in the driver's style: sqlite3 reads `:name`,
     psycopg `%(name)s`."""
     if connection.dialect.name == "sqlite":
         return query
-    return query.replace(":task", "%(task)s")
+    return re.sub(r":(\w+)", r"%(\1)s", query)
 
 
-def refresh_outliers(connection: Connection, task: str) -> int:
+def refresh_outliers(connection: Connection, task: str, by_operator: bool = False) -> int:
     """Store the current verdicts on the demos of `task`; returns how many rows changed."""
-    verdicts = find_outliers(connection, task)
+    verdicts = find_outliers(connection, task, by_operator)
     flagged_before = {
         int(demo_id): json.loads(stored) if isinstance(stored, str) else list(stored or [])
         for demo_id, stored in connection.execute(
-            text(f"SELECT id, outlier_reasons FROM demos WHERE {_SCOPE} AND outlier = :flag"),
+            text(f"SELECT id, outlier_reasons FROM demos WHERE task = :task AND {_JUDGED} AND outlier = :flag"),
             {"task": task, "flag": True},
         ).all()
     }
-    changes = [{"demo_id": i, "flag": False, "reasons": "[]"} for i in flagged_before if i not in verdicts]
-    changes += [
-        {"demo_id": i, "flag": True, "reasons": json.dumps(metrics)}
-        for i, metrics in verdicts.items()
-        if flagged_before.get(i) != metrics
-    ]
+    # In id order: two processes refreshing at once (a studio and a worker starting) take the
+    # rows' locks in one order on PostgreSQL, so neither waits on the other in a cycle.
+    changes: list[dict[str, object]] = []
+    for demo_id in sorted(set(flagged_before) | set(verdicts)):
+        metrics = verdicts.get(demo_id)
+        if metrics is None:
+            changes.append({"demo_id": demo_id, "flag": False, "reasons": "[]"})
+        elif flagged_before.get(demo_id) != metrics:
+            changes.append({"demo_id": demo_id, "flag": True, "reasons": json.dumps(metrics)})
     if changes:
         connection.execute(
             text("UPDATE demos SET outlier = :flag, outlier_reasons = :reasons WHERE id = :demo_id"), changes
         )
     return len(changes)
+
+
+def judged_tasks(connection: Connection) -> list[str]:
+    """The tasks that have judged demos (to refresh every verdict at once)."""
+    return [row[0] for row in connection.execute(text(f"SELECT DISTINCT task FROM demos WHERE {_JUDGED}")).all()]
+
+
+def peer_counts(connection: Connection, tasks: Iterable[str], by_operator: bool) -> Mapping[PeerGroup, int]:
+    """How many judged demos each peer group of `tasks` holds, in one query."""
+    wanted = sorted(set(tasks))
+    if not wanted:
+        return {}
+    query = text(
+        f"SELECT task, source, operator, COUNT(*) FROM demos WHERE task IN :tasks AND {_JUDGED} "
+        "GROUP BY task, source, operator"
+    ).bindparams(bindparam("tasks", expanding=True))
+    rows = connection.execute(query, {"tasks": wanted}).all()
+    counts: dict[PeerGroup, int] = {}
+    for task, source, operator, count in rows:
+        group = peer_group(task, source, operator, by_operator)
+        counts[group] = counts.get(group, 0) + int(count)
+    return counts

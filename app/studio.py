@@ -20,8 +20,8 @@ class Studio:
     """Database, storage, demo library, datasets, the policy registry and the accounts, sharing one
     engine and one storage (`app.storage`: the data folder, or an S3 store).
 
-    Building it upgrades the database to the newest migration and marks recordings
-    whose process died as incomplete.
+    Building it upgrades the database to the newest migration, marks recordings whose
+    process died as incomplete and judges the outliers afresh.
     """
 
     def __init__(self, settings: Settings) -> None:
@@ -36,6 +36,7 @@ class Studio:
         self.accounts = AccountStore(self.db, settings.resolved_secret())
         """Users, sessions, API tokens and sign-in links (app.security)."""
         self.recovered = self.library.recover_interrupted()
+        self.library.refresh_all_outliers()  # verdicts stored by an older rule follow this one
         self.viewer: StudioViewer | None = None
         """The 3D view, when the studio runs with one (`dolly up`)."""
 

@@ -5,7 +5,12 @@
   second, as in the paper's trajectory figure (`show_demos`);
 - during teleop: the robot and its camera frustum, following the session (`follow`).
 
-viser serves its own web client on its own port; the studio's 3D page embeds it.
+viser serves its own web client on its own port; the studio's 3D page embeds it. The
+filmmaker sees a clean viewer: a short "how to look around" note and a Reset view button,
+no share button or logo. viser's developer controls (the server's websocket URL, Dev
+Settings, the scene tree) wait behind its "Configuration & diagnostics" button, as viser
+shows them once an app has a GUI of its own; `dev_panel=True` (`DOLLY_VIEWER_DEV_PANEL=1`)
+shows them at once instead, as viser does by default.
 """
 
 from __future__ import annotations
@@ -43,6 +48,15 @@ SUBJECT_COLOUR = (219, 56, 26)
 ARROW_EVERY_S = 1.0
 FOLLOW_HZ = 15.0
 """The robot's pose is pushed to the 3D view at most this often during teleop."""
+INITIAL_CAMERA = ((0.0, -13.0, 7.5), (0.0, -3.5, 0.0))
+"""Where the view looks from and at: behind the start arc, as the paper's trajectory figure."""
+VIEWER_HELP = """\
+Drag to turn the view, right-drag to move it, scroll to zoom.
+
+The subject stands in the middle, the start positions P1 to P5 on the arc before it.
+Demos and rollouts are drawn as the robot's path on the floor, with an arrow for its
+heading every second.
+"""
 
 
 def _wxyz_from_matrix(rotation: np.ndarray) -> tuple[float, float, float, float]:
@@ -56,7 +70,9 @@ def _yaw_wxyz(yaw: float) -> tuple[float, float, float, float]:
 
 
 class StudioViewer:
-    def __init__(self, host: str = "127.0.0.1", port: int = 8080, config: TaskConfig | None = None) -> None:
+    def __init__(
+        self, host: str = "127.0.0.1", port: int = 8080, config: TaskConfig | None = None, dev_panel: bool = False
+    ) -> None:
         import viser
 
         self.config = config or TaskConfig()
@@ -69,6 +85,22 @@ class StudioViewer:
         self._robot: Any = None
         self._frustum: Any = None
         self._build_stage()
+        if not dev_panel:
+            self._build_filmmaker_panel()
+
+    def _build_filmmaker_panel(self) -> None:
+        """The panel a filmmaker sees: how to look around, and a way back to the first view.
+        A GUI of the app's own is also what makes viser fold its developer controls away
+        (behind its settings button)."""
+        gui = self.server.gui
+        gui.configure_theme(show_share_button=False, show_logo=False)
+        gui.add_markdown(VIEWER_HELP)
+        reset = gui.add_button("Reset view", hint="Look at the stage from behind the start positions again")
+
+        @reset.on_click
+        def _(event: Any) -> None:
+            if event.client is not None:
+                event.client.camera.position, event.client.camera.look_at = INITIAL_CAMERA
 
     @property
     def url(self) -> str:
@@ -95,9 +127,7 @@ class StudioViewer:
             x, y, _ = pose_on_arc(math.radians(bearing), cfg.starts.arc_radius_m, 0.0)
             scene.add_icosphere(f"/stage/starts/{name}", radius=0.12, color=(30, 30, 30), position=(x, y, 0.12))
             scene.add_label(f"/stage/starts/{name}/label", name, position=(x, y - 0.3, 0.3))
-        # Look at the stage from behind the start arc, as the paper's trajectory figure does.
-        self.server.initial_camera.position = (0.0, -13.0, 7.5)
-        self.server.initial_camera.look_at = (0.0, -3.5, 0.0)
+        self.server.initial_camera.position, self.server.initial_camera.look_at = INITIAL_CAMERA
 
     # -- demos ---------------------------------------------------------------------------
     def show_demos(self, demos: Sequence[tuple[Demo, Demonstration]]) -> None:

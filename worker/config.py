@@ -93,6 +93,11 @@ class PPOConfig:
     """Hidden layers of the policy and value networks."""
 
 
+def rollout_steps(ppo: PPOConfig, num_envs: int) -> int:
+    """Steps per env per rollout: `ppo.n_steps`, or a share of ROLLOUT_TRANSITIONS."""
+    return ppo.n_steps if ppo.n_steps is not None else max(1, ROLLOUT_TRANSITIONS // num_envs)
+
+
 @dataclass(frozen=True)
 class GAILConfig:
     """The discriminator side of GAIL (imitation's `GAIL` with a `BasicRewardNet`), and
@@ -265,6 +270,39 @@ class TrainConfig:
             raise ValueError("the batched env has the kinematic dynamics only: use vec_env dummy or subproc")
         if self.env_kind != "batched" and self.n_envs > MAX_SINGLE_ENVS:
             raise ValueError(f"n_envs is at most {MAX_SINGLE_ENVS} with {self.env_kind} envs")
+        if self.total_timesteps < self.min_timesteps:
+            raise ValueError(self.budget_rule)
+
+    @property
+    def min_timesteps(self) -> int:
+        """The smallest `total_timesteps` that trains at all. PPO (and GAIL, whose generator
+        it is) learns from whole rollouts, and GAIL's loop runs whole rounds of one: a
+        budget short of one rollout would train nothing. TD3 only fills its replay buffer
+        for `td3.learning_starts` steps, then learns after each collection of
+        `td3.train_freq` steps of every env. BC counts epochs (`bc.n_epochs`), not steps.
+        The Train form computes the same (frontend/src/training/jobRequests.ts)."""
+        if self.algo in ("gail", "ppo"):
+            return rollout_steps(self.ppo, self.n_envs) * self.n_envs
+        if self.algo == "td3":
+            return self.td3.learning_starts + self.td3.train_freq * self.n_envs
+        return 1
+
+    @property
+    def budget_rule(self) -> str:
+        """Why `min_timesteps` is what it is, in one sentence a person can act on."""
+        minimum, envs = self.min_timesteps, self.n_envs
+        rollout = f"{envs} envs x {rollout_steps(self.ppo, envs):,} steps"
+        if self.algo == "gail":
+            return f"GAIL needs at least {minimum:,} steps: it trains in rounds of one PPO rollout ({rollout})"
+        if self.algo == "ppo":
+            return f"PPO needs at least {minimum:,} steps: it learns from whole rollouts ({rollout})"
+        if self.algo == "td3":
+            return (
+                f"TD3 needs at least {minimum:,} steps: it starts learning after {self.td3.learning_starts:,} "
+                f"(td3.learning_starts), then every {self.td3.train_freq * envs:,} ({envs} envs x "
+                f"{self.td3.train_freq} steps)"
+            )
+        return "BC trains for bc.n_epochs epochs, whatever the steps"
 
     @property
     def env_kind(self) -> str:

@@ -6,16 +6,21 @@ import json
 import shutil
 import tempfile
 import threading
+import time
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from app.job_queue import JobQueue
+from app.models import JobPhase, JobPhaseName, utc_now
 from app.storage import Storage
 
 CHECKPOINT_STATE = "state.json"
 """Written last into the checkpoint folder: its presence means the checkpoint is whole."""
+PHASE_WRITE_S = 0.5
+"""A counted phase writes its count at most this often (the batched evaluation ends
+episodes by the dozen in one step), and always its last."""
 
 
 class JobCancelledError(Exception):
@@ -39,6 +44,8 @@ class JobContext:
     """The studio's storage. When it is remote (S3), every checkpoint is also uploaded there
     (`checkpoint_key`) and fetched again at resume, so a worker on another machine takes the
     job up where it stopped; a local storage (or None) keeps checkpoints in `workdir` alone."""
+    _phase: JobPhase | None = field(default=None, init=False, repr=False)
+    _phase_written_at: float = field(default=0.0, init=False, repr=False)
 
     @property
     def checkpoint_dir(self) -> Path:
@@ -98,6 +105,26 @@ class JobContext:
     def report(self, timesteps: int, progress: float, **values: float) -> None:
         if self.queue is not None:
             self.queue.report(self.job_id, timesteps, progress, values)
+
+    def phase(self, name: JobPhaseName, total: int | None = None, unit: str = "") -> None:
+        """Begin a phase of the job (the Jobs page shows it); a counted one (`total`) says
+        how far along it is through `advance`."""
+        self._phase = JobPhase(name=name, done=0, total=total, unit=unit, started_at=utc_now())
+        self._write_phase()
+
+    def advance(self, done: int) -> None:
+        """The current phase has done `done` of its `total`."""
+        phase = self._phase
+        if phase is None or done == phase.done:
+            return
+        phase.done = done
+        if done == phase.total or time.monotonic() - self._phase_written_at >= PHASE_WRITE_S:
+            self._write_phase()
+
+    def _write_phase(self) -> None:
+        self._phase_written_at = time.monotonic()
+        if self.queue is not None and self._phase is not None:
+            self.queue.set_phase(self.job_id, self._phase)
 
     def log(self, message: str, level: str = "info") -> None:
         if self.queue is not None:

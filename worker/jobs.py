@@ -12,15 +12,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from app.models import Job, JobKind
+from app.models import Job, JobKind, JobPhaseName
 from app.policies import PolicyRegistry
 from app.studio import Studio
 from worker.config import DEMO_ALGOS, EvalConfig, TrainConfig
 from worker.context import JobContext
 
 
-def load_demonstrations(studio: Studio, config: TrainConfig) -> list[Any]:
-    """The dataset version's demos as imitation trajectories, checked against the task."""
+def load_demonstrations(studio: Studio, config: TrainConfig, ctx: JobContext | None = None) -> list[Any]:
+    """The dataset version's demos as imitation trajectories, checked against the task
+    (counted in `ctx`'s loading phase)."""
     assert config.dataset_version is not None
     version = studio.datasets.version(config.dataset_version)
     demos = studio.datasets.demos_of(version)
@@ -29,7 +30,14 @@ def load_demonstrations(studio: Studio, config: TrainConfig) -> list[Any]:
         raise ValueError(
             f"dataset version {version.id} holds demos of another task ({wrong}); the job is {config.task}"
         )
-    return [studio.library.load(demo).to_imitation() for demo in demos]
+    if ctx is not None:
+        ctx.phase(JobPhaseName.loading_demos, total=len(demos), unit="demos")
+    trajectories = []
+    for demo in demos:
+        trajectories.append(studio.library.load(demo).to_imitation())
+        if ctx is not None:
+            ctx.advance(len(trajectories))
+    return trajectories
 
 
 def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistry) -> int:
@@ -49,13 +57,14 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
 
     config = TrainConfig.from_json(job.config)
     torch.set_num_threads(config.torch_threads)
-    demos = load_demonstrations(studio, config) if config.algo in DEMO_ALGOS else None
+    demos = load_demonstrations(studio, config, ctx) if config.algo in DEMO_ALGOS else None
     if ctx.restore_checkpoint():
         ctx.log(f"fetched the job's checkpoint from {studio.storage.describe()}")
     if demos is not None:
         ctx.log(f"{len(demos)} demonstrations from dataset version {config.dataset_version}")
     ctx.log(f"training {config.algo} on the {config.task} task for {config.total_timesteps} steps (seed {config.seed})")
     learner = make_learner(config, ctx, demos)
+    ctx.phase(JobPhaseName.training)
     learner.train()
 
     policy = registry.create(job_id=job.id, **config.policy_fields())
@@ -63,6 +72,7 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
     scratch = tempfile.TemporaryDirectory(prefix=f"dolly-policy-{policy.id}-")
     folder = Path(scratch.name)
     try:
+        ctx.phase(JobPhaseName.exporting)
         model = learner.save(folder / "model.zip")
         onnx = export_onnx(learner.policy, folder / "policy.onnx")
         parity = parity_report(learner.policy, onnx, parity_observations(config.task))
@@ -78,8 +88,9 @@ def run_train(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistr
             f"({parity['onnx_vs_exact']:.1e} from the float64 network, SB3 {parity['sb3_vs_exact']:.1e}); "
             f"evaluating on {config.eval.episodes} episodes"
         )
+        ctx.phase(JobPhaseName.evaluating, total=config.eval.episodes, unit="episodes")
         metrics = evaluate(
-            lambda: sb3_policy_callable(learner.policy), config.task, config.eval, progress=_stop_check(ctx)
+            lambda: sb3_policy_callable(learner.policy), config.task, config.eval, progress=_counting_episodes(ctx)
         )
         metrics["onnx_parity_max_abs_error"] = error
         warm_start = getattr(learner, "warm_start_metrics", None)
@@ -113,6 +124,7 @@ def run_eval(job: Job, ctx: JobContext, registry: PolicyRegistry) -> dict[str, A
 
     config = job.config
     eval_config = EvalConfig(**config.get("eval", {}))
+    ctx.phase(JobPhaseName.evaluating, total=eval_config.episodes, unit="episodes")
     if config.get("policy_id") is not None:
         policy_row = registry.get(int(config["policy_id"]))
         sb3 = load_sb3_policy(registry, policy_row.id, policy_row.algo)  # type: ignore[arg-type]
@@ -121,7 +133,7 @@ def run_eval(job: Job, ctx: JobContext, registry: PolicyRegistry) -> dict[str, A
             policy_row.task,
             eval_config,
             dynamics=config.get("dynamics", "kinematic"),
-            progress=_stop_check(ctx),
+            progress=_counting_episodes(ctx),
         )
         registry.update(policy_row.id, metrics={**policy_row.metrics, **metrics})  # type: ignore[arg-type]
         return metrics
@@ -134,17 +146,23 @@ def run_eval(job: Job, ctx: JobContext, registry: PolicyRegistry) -> dict[str, A
         task,
         eval_config,
         dynamics=config.get("dynamics", "kinematic"),
-        progress=_stop_check(ctx),
+        progress=_counting_episodes(ctx),
     )
     if ctx.queue is not None:
         ctx.queue.set_artifacts(ctx.job_id, metrics=metrics)
     return metrics
 
 
-def _stop_check(ctx: JobContext) -> Callable[[int, int], None]:
-    """An evaluation's progress callback that ends it after the episode under way when the
-    job is cancelled or its worker is stopping (an evaluation of 100 episodes takes minutes)."""
-    return lambda done, total: ctx.raise_if_cancelled()
+def _counting_episodes(ctx: JobContext) -> Callable[[int, int], None]:
+    """An evaluation's progress callback: counts the episodes done in the job's evaluating
+    phase, and ends the evaluation after the episodes under way when the job is cancelled
+    or its worker is stopping (100 episodes one by one on bullet take minutes)."""
+
+    def progress(done: int, total: int) -> None:
+        ctx.advance(done)
+        ctx.raise_if_cancelled()
+
+    return progress
 
 
 def load_sb3_policy(registry: PolicyRegistry, policy_id: int, algo: str) -> Any:

@@ -78,6 +78,9 @@ class Settings(BaseSettings):
     """Largest accepted upload (dataset imports), in megabytes."""
     recorder_flush_steps: int = Field(default=30, ge=1)
     """A recording in progress is written to disk every this many steps (1 s at 30 Hz)."""
+    outliers_by_operator: bool = False
+    """Judge a take's outliers against the same operator's takes only (besides the same task
+    and source), for a studio where filmmakers with different styles record."""
     worker_heartbeat_s: float = Field(default=2.0, gt=0)
     """How often a worker refreshes the heartbeat of the job it runs (and checks for cancel)."""
     worker_stale_after_s: float = Field(default=30.0, gt=0)
@@ -89,6 +92,9 @@ class Settings(BaseSettings):
     """How often a robot agent heartbeats (told in `welcome`); three missed and it shows offline."""
     viewer_port: int = Field(default=8080, ge=1, le=65535)
     """Port of the 3D viewer (viser) that `dolly up` starts beside the API."""
+    viewer_dev_panel: bool = False
+    """Show viser's developer controls (websocket URL, Dev Settings, scene tree) in the 3D
+    view at once; by default they wait behind its settings button (app/viewer.py)."""
     frontend_dir: Path = Path(__file__).resolve().parents[2] / "frontend" / "dist"
     """The built browser UI, served at `/` (`make run` builds it)."""
     teleop_mapping: StickMapping = Field(default_factory=StickMapping)

@@ -1,4 +1,5 @@
 import { useEffect, useState } from "preact/hooks";
+import { FirstRunGuide } from "./components/FirstRunGuide";
 import { Nav } from "./components/Nav";
 import { auth } from "./auth/session";
 import { useAuth } from "./auth/useAuth";
@@ -11,8 +12,11 @@ import { RobotPage } from "./pages/RobotPage";
 import { SignInPage } from "./pages/SignInPage";
 import { TrainPage } from "./pages/TrainPage";
 import { ViewerPage } from "./pages/ViewerPage";
-import { parseRoute } from "./router";
+import { type Route, parseRoute } from "./router";
 import { teleop } from "./teleop/client";
+
+/** The pages of the path from a take to a deployed policy: the first-run guide heads them. */
+const GUIDED: readonly Route[] = ["capture", "library", "train", "policies", "robot"];
 
 export function App() {
   const [hash, setHash] = useState(() => location.hash);
@@ -78,6 +82,7 @@ export function App() {
     <div class="app">
       <Nav route={route} me={state.me} />
       <main class={`page page-${route}`}>
+        {GUIDED.includes(route) && <FirstRunGuide route={route} />}
         {route === "capture" && <CapturePage />}
         {route === "library" && <LibraryPage />}
         {route === "train" && <TrainPage />}

@@ -100,3 +100,117 @@ def format_agent_report(report: dict[str, Any]) -> str:
             f"(goal p99 <= 5 ms: {met['jitter_p99_ms']})",
         ]
     )
+
+
+# -- real-time runs on a busy machine ---------------------------------------------------------
+
+
+def _spin(stop: Any) -> None:
+    """A core's worth of load: what a training job or `stress-ng --cpu` does to the loop."""
+    while not stop.is_set():
+        sum(i * i for i in range(10_000))
+
+
+class _TimedTwin:
+    """The twin with the loop's two robot calls timed (where a period's time goes)."""
+
+    def __init__(self, twin: TwinRobot) -> None:
+        self.twin = twin
+        self.observe_ms: list[float] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.twin, name)
+
+    def get_observation(self) -> Any:
+        start = time.perf_counter()
+        observation = self.twin.get_observation()
+        self.observe_ms.append((time.perf_counter() - start) * 1000)
+        return observation
+
+
+def bench_realtime_runs(
+    policy_folder: Path, runs: int = 20, load: int = 2, frame_hz: float = 10.0, max_seconds: float = 30.0
+) -> dict[str, Any]:
+    """`runs` consecutive real-time runs of the policy on the twin, from P1 to P5 in turn,
+    with `load` processes spinning on the cores meanwhile (0: a quiet machine), each
+    message serialised to JSON as the agent sends it. Counts the runs the watchdog
+    stopped, and where the periods went: the robot's observation (render, noise,
+    detector), the rest of the step, the period between commands."""
+    import multiprocessing
+
+    from robot.agent.protocol import RunFinished
+
+    policy = OnnxPolicy.from_folder(policy_folder, RobotProfile.from_task_config())
+    twin = TwinRobot(seed=0)
+    twin.connect()
+    timed = _TimedTwin(twin)
+    periods: list[float] = []
+    sent_bytes = 0
+
+    def collect(message: Any) -> None:
+        nonlocal sent_bytes
+        sent_bytes += len(message.model_dump_json())  # the agent's send loop does this for every message
+        if isinstance(message, Telemetry) and message.step > 1:
+            periods.append(message.loop_ms)
+
+    context = multiprocessing.get_context("spawn")
+    stop = context.Event()
+    spinners = [context.Process(target=_spin, args=(stop,), daemon=True) for _ in range(load)]
+    for spinner in spinners:
+        spinner.start()
+    loop = ControlLoop(timed, policy, collect)  # type: ignore[arg-type]
+    finished: list[RunFinished] = []
+    try:
+        for index in range(runs):
+            order = Run(
+                run_id=index,
+                start=f"P{index % 5 + 1}",
+                seed=index,
+                realtime=True,
+                frame_hz=frame_hz,
+                max_seconds=max_seconds,
+            )
+            finished.append(loop.run(order))
+    finally:
+        stop.set()
+        for spinner in spinners:
+            spinner.join(timeout=5)
+        loop.close()
+        twin.disconnect()
+    stopped = [f for f in finished if f.outcome == "stopped" and f.reason == "watchdog"]
+    return {
+        "policy": {"algo": policy.contract.get("algo"), "task": policy.task, "sha256": policy.sha256[:12]},
+        "runs": runs,
+        "load_processes": load,
+        "frame_hz": frame_hz,
+        "control_hz": policy.contract["control_hz"],
+        "deadline_ms": loop.safety.limits.deadline_s * 1000,
+        "watchdog_stops": len(stopped),
+        "stopped_at_steps": [f.steps for f in stopped],
+        "outcomes": {o: sum(f.outcome == o for f in finished) for o in sorted({f.outcome for f in finished})},
+        "steps": sum(f.steps for f in finished),
+        "period_ms": _percentiles(periods) if periods else None,
+        "observation_ms": _percentiles(timed.observe_ms) if timed.observe_ms else None,
+        "sent_kib_per_step": round(sent_bytes / 1024 / max(1, sum(f.steps for f in finished)), 2),
+    }
+
+
+def format_realtime_report(report: dict[str, Any]) -> str:
+    per, obs = report["period_ms"] or {}, report["observation_ms"] or {}
+
+    def spread(stats: dict[str, float]) -> str:
+        p50, p99, top = (stats.get(key, 0.0) for key in ("p50", "p99", "max"))
+        return f"p50 {p50:6.2f} ms  p99 {p99:6.2f} ms  max {top:7.2f} ms"
+
+    deadline = f"deadline {report['deadline_ms']:.0f} ms"
+    return "\n".join(
+        [
+            f"real-time runs: {report['runs']} runs from P1-P5 on the twin at {report['control_hz']} Hz, "
+            f"frames at {report['frame_hz']:g} Hz, {report['load_processes']} processes spinning on the cores",
+            f"watchdog stops     {report['watchdog_stops']} of {report['runs']} ({deadline})"
+            + (f", at steps {report['stopped_at_steps']}" if report["stopped_at_steps"] else ""),
+            f"outcomes           {report['outcomes']}, {report['steps']:,} steps",
+            f"loop period        {spread(per)}",
+            f"observation        {spread(obs)} (render, camera noise, detector)",
+        ]
+    )

@@ -10,6 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from app.models import DemoSource
+
 pytestmark = pytest.mark.both_databases  # SQLite and PostgreSQL
 
 
@@ -64,6 +66,64 @@ def test_names_are_unique_and_trashed_demos_cannot_join(client, demo_ids):
     client.delete(f"/api/demos/{demo_ids[2]}")
     response = client.post("/api/datasets", json={"name": "b", "demo_ids": demo_ids[:3]})
     assert response.status_code == 409 and "trash" in response.json()["detail"]
+
+
+@pytest.fixture
+def mixed_selection(studio, client, demo_ids) -> dict[str, int]:
+    """What "select all" in the Library picks up: good demos, an excluded one, one in the
+    trash and an interrupted recording not kept (`incomplete`)."""
+    client.patch(f"/api/demos/{demo_ids[1]}", json={"excluded": True})
+    client.delete(f"/api/demos/{demo_ids[2]}")
+    interrupted = studio.library.begin_recording("base", "P1", "ana", DemoSource.teleop).id
+    studio.library.mark_incomplete(interrupted)
+    return {"excluded": demo_ids[1], "trashed": demo_ids[2], "incomplete": interrupted}
+
+
+def test_a_selection_leaves_out_what_should_not_go_in_and_says_so(client, demo_ids, mixed_selection):
+    selection = [*demo_ids, mixed_selection["incomplete"]]
+    response = client.post("/api/datasets", json={"name": "picked", "demo_ids": selection, "leave_out": True})
+    assert response.status_code == 201, response.text
+    body = response.json()
+    assert body["selected"] == 6 and body["demo_count"] == 3 and body["excluded_included"] == []
+    assert body["left_out"] == [
+        {"id": mixed_selection["excluded"], "reason": "excluded"},
+        {"id": mixed_selection["trashed"], "reason": "trashed"},
+        {"id": mixed_selection["incomplete"], "reason": "incomplete"},
+    ]
+    version = client.get(f"/api/datasets/{body['id']}/versions/{body['version_id']}").json()
+    assert version["demo_ids"] == [demo_ids[0], demo_ids[3], demo_ids[4]]
+    # A new version from the same selection leaves them out the same way.
+    changed = client.patch(f"/api/datasets/{body['id']}", json={"add": selection, "leave_out": True}).json()
+    assert changed["demo_count"] == 3 and len(changed["left_out"]) == 3
+
+
+def test_named_ids_are_taken_as_given(client, demo_ids, mixed_selection):
+    for unusable in ("trashed", "incomplete"):
+        refused = client.post("/api/datasets", json={"name": "x", "demo_ids": [demo_ids[0], mixed_selection[unusable]]})
+        assert refused.status_code == 409
+        assert str(mixed_selection[unusable]) in refused.json()["detail"] and "leave_out" in refused.json()["detail"]
+    assert "is interrupted: keep it first" in refused.json()["detail"]
+    # An excluded demo named by its id goes in, and the answer says so.
+    named = client.post("/api/datasets", json={"name": "x", "demo_ids": [demo_ids[0], mixed_selection["excluded"]]})
+    assert named.status_code == 201 and named.json()["demo_count"] == 2
+    assert named.json()["excluded_included"] == [mixed_selection["excluded"]] and named.json()["left_out"] == []
+
+
+def test_nothing_left_is_refused_with_why(client, mixed_selection):
+    response = client.post(
+        "/api/datasets", json={"name": "x", "demo_ids": list(mixed_selection.values()), "leave_out": True}
+    )
+    assert response.status_code == 409
+    assert response.json()["detail"].startswith(
+        "nothing left for a dataset: of the 3 selected, 1 in the trash, 1 interrupted, 1 excluded"
+    )
+    assert client.get("/api/datasets").json()["total"] == 0
+
+
+def test_a_filter_asking_for_excluded_demos_gets_them(client, demo_ids, mixed_selection):
+    body = {"name": "x", "filter": {"excluded": True}, "leave_out": True}
+    answer = client.post("/api/datasets", json=body).json()
+    assert answer["demo_count"] == 1 and answer["excluded_included"] == [mixed_selection["excluded"]]
 
 
 def test_every_change_makes_a_new_immutable_version(client, demo_ids):

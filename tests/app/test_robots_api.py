@@ -510,10 +510,13 @@ def test_a_sim_to_real_campaign_runs_every_start_and_fills_the_tables(client, ad
     with client.websocket_connect("/ws/agent", headers=bearer(token)) as ws:
         hello(ws)
         assert client.post(f"/api/robots/{robot_id}/sim2real", json={}).status_code == 409  # nothing ready
+        # No campaign yet: the robot says so, and a page need not ask for one (404).
+        assert client.get(f"/api/robots/{robot_id}").json()["campaign_id"] is None
         files = deploy_ready(client, ws, robot_id, token, policy_id)
         plan = {"runs_per_start": 1, "random_runs": 2, "max_seconds": 0.5, "seed": 100}
         started = client.post(f"/api/robots/{robot_id}/sim2real", json=plan)
         assert started.status_code == 202, started.text
+        assert client.get(f"/api/robots/{robot_id}").json()["campaign_id"] == started.json()["id"]
         assert started.json()["starts"] == ["P1", "P3", "P5", "random", "random"]
         assert client.post(f"/api/robots/{robot_id}/run", json={}).status_code == 409  # the campaign holds it
         runs = []

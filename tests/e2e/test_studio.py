@@ -158,7 +158,8 @@ def test_drive_record_and_curate_with_the_keyboard(page, studio_up):
     expect(page.get_by_test_id("gamepad-status")).to_have_attribute("data-connected", "false")
     expect(page.get_by_test_id("keyboard-help")).to_contain_text("W")
 
-    page.locator("body").click()
+    # Focus the page, not a text field (keys typed into one do not drive): click the camera view.
+    page.get_by_test_id("camera-view").click()
     page.keyboard.down("w")
     wait_for_number(page, "telemetry-speed", lambda v: v > 0.2)
     page.keyboard.up("w")

@@ -51,7 +51,7 @@ def test_an_experiment_with_a_preset_queues_the_buttons_jobs(tmp_path):
             demos_per_level=1,
             algos=("gail", "td3"),
             diversity=("high",),
-            algo_overrides={"td3": {"total_timesteps": 4096}},
+            algo_overrides={"td3": {"total_timesteps": 8192}},
         )
         from worker.experiments import prepare_library
 
@@ -65,6 +65,6 @@ def test_an_experiment_with_a_preset_queues_the_buttons_jobs(tmp_path):
         studio.close()
     gail = JobRequest(algo="gail", task="base", preset="quick", seed=0, dataset_version=versions["high"])
     assert by_label["gail-high"] == train_config(gail)
-    assert by_label["td3"].total_timesteps == 4096  # its own budget, the rest as the button's
-    assert by_label["td3"] == train_config(JobRequest(algo="td3", task="base", total_timesteps=4096))
+    assert by_label["td3"].total_timesteps == 8192  # its own budget, the rest as the button's
+    assert by_label["td3"] == train_config(JobRequest(algo="td3", task="base", total_timesteps=8192))
     assert config.total_timesteps == TRAIN_PRESETS["quick"]["total_timesteps"]

@@ -66,12 +66,32 @@ def test_cancelling_running_and_finished_jobs(queue):
 
 
 def test_failures_keep_a_readable_error(queue):
+    """The job's error is one sentence; the traceback is in its log, at debug level only."""
     job = queue.submit(JobKind.train, {"algo": "ppo"})
     queue.claim("w")
     try:
-        raise ValueError("the dataset holds full demos; the job is base")
+        raise ValueError("the dataset holds full demos; the job is base\n(a second line)")
     except ValueError as error:
         queue.fail(job.id, error)
     failed = queue.get(job.id)
-    assert failed.status == "failed" and failed.error == "ValueError: the dataset holds full demos; the job is base"
-    assert any("Traceback" in line.message for line in queue.logs(job.id))
+    assert failed.status == "failed"
+    assert failed.error == "the job failed: the dataset holds full demos; the job is base"
+    traces = [line for line in queue.logs(job.id) if "Traceback" in line.message]
+    assert traces and all(line.level == "debug" for line in traces)
+    assert queue.logs(job.id)[-1].message == failed.error  # the log ends with the sentence
+
+
+def test_a_job_reports_its_phase_and_a_new_attempt_starts_without_it(queue):
+    from app.models import JobPhase, JobPhaseName, utc_now
+
+    job = queue.submit(JobKind.train, {"algo": "ppo"})
+    queue.claim("w")
+    started = utc_now()
+    queue.set_phase(
+        job.id, JobPhase(name=JobPhaseName.evaluating, done=40, total=100, unit="episodes", started_at=started)
+    )
+    phase = JobPhase.model_validate(queue.get(job.id).phase)
+    assert (phase.name, phase.done, phase.total, phase.unit) == ("evaluating", 40, 100, "episodes")
+    queue.requeue(job.id, "worker stopped")
+    queue.claim("w2")
+    assert queue.get(job.id).phase is None  # the new attempt says its own phases

@@ -8,6 +8,7 @@ from typing import Any
 
 from stable_baselines3.common.policies import BasePolicy
 
+from app.models import JobPhaseName
 from worker.config import TrainConfig
 from worker.context import JobContext
 
@@ -84,6 +85,8 @@ class SB3Learner(Learner):
         callback.report()
         venv.close()
         ctx.raise_if_cancelled()
+        if self.selection.enabled:
+            ctx.phase(JobPhaseName.choosing)
         self.selection_summary = self.selection.finish(self.model.num_timesteps, self.model.policy)
 
     def _checkpoint(self) -> None:

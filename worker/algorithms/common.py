@@ -108,6 +108,10 @@ class ProgressCallback(BaseCallback):
         return not self.ctx.should_stop()
 
     def report(self) -> None:
+        """Report the learning curve's point at the model's step count; nothing when the
+        callback has not seen a step of training yet (SB3 gives it the model only then)."""
+        if getattr(self, "model", None) is None:
+            return
         steps = self.model.num_timesteps
         if steps == self._last_report and steps > self._started_steps:
             return  # this point is reported already

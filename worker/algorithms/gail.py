@@ -26,6 +26,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.policies import BasePolicy
 
+from app.models import JobPhaseName
 from worker.algorithms.base import Learner
 from worker.algorithms.bc import make_bc
 from worker.algorithms.common import ProgressCallback, make_venv, read_state
@@ -163,6 +164,8 @@ class GAILLearner(Learner):
         progress.report()
         venv.close()
         ctx.raise_if_cancelled()
+        if self.selection.enabled:
+            ctx.phase(JobPhaseName.choosing)
         self.selection_summary = self.selection.finish(self.gen_algo.num_timesteps, self.gen_algo.policy)
 
     def _warm_start(self) -> None:
@@ -171,6 +174,7 @@ class GAILLearner(Learner):
         from worker.evaluation import evaluate, headline, sb3_policy_callable
 
         config, epochs = self.config, self.config.gail.bc_warm_start_epochs
+        self.ctx.phase(JobPhaseName.warm_start)
         self.ctx.log(f"warm start: {epochs} epochs of BC on the demos")
         warm = make_bc(self.gen_algo.policy, self.demonstrations, config.bc, config.seed)
         warm.train(n_epochs=epochs, progress_bar=False, log_interval=10**9)
@@ -181,6 +185,7 @@ class GAILLearner(Learner):
             f"completed {self.warm_start_metrics['success_rate']:.0%}, "
             f"return {self.warm_start_metrics['mean_return']:.2f}"
         )
+        self.ctx.phase(JobPhaseName.training)
 
     def _checkpoint(self) -> None:
         folder = self.ctx.checkpoint_dir

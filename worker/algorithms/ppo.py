@@ -6,12 +6,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
 from worker.algorithms.base import SB3Learner
-from worker.config import ROLLOUT_TRANSITIONS, PPOConfig
-
-
-def rollout_steps(ppo: PPOConfig, num_envs: int) -> int:
-    """Steps per env per rollout: `ppo.n_steps`, or a share of ROLLOUT_TRANSITIONS."""
-    return ppo.n_steps if ppo.n_steps is not None else max(1, ROLLOUT_TRANSITIONS // num_envs)
+from worker.config import PPOConfig, rollout_steps
 
 
 def make_ppo(venv: VecEnv, ppo: PPOConfig, seed: int) -> PPO:

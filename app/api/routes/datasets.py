@@ -11,14 +11,16 @@ from fastapi.responses import FileResponse, Response
 from app.api.deps import StudioDep
 from app.api.error_responses import STORAGE_FAILED, conflict, not_found
 from app.api.stored_files import stored_file_response
-from app.datasets import DatasetChange, DatasetCreate
+from app.datasets import DatasetChange, DatasetCreate, DatasetWithSelection
 from app.models import MAX_ROW_ID, DatasetList, DatasetPublic, DatasetVersion, DatasetVersionPublic
 
 router = APIRouter(prefix="/datasets", tags=["datasets"])
 
 DatasetId = Annotated[int, Path(ge=1, le=MAX_ROW_ID, description="a dataset's id")]
 VersionId = Annotated[int, Path(ge=1, le=MAX_ROW_ID, description="a dataset version's id")]
-UNUSABLE_DEMOS = conflict("the selection is empty, or holds demos that are not saved or are in the trash.")
+UNUSABLE_DEMOS = conflict(
+    "the selection is empty (or, with leave_out, nothing is left), or holds demos not saved or in the trash."
+)
 
 
 class ExportFormat(StrEnum):
@@ -32,16 +34,18 @@ def _version_public(version: DatasetVersion) -> DatasetVersionPublic:
 
 @router.post(
     "",
-    response_model=DatasetPublic,
+    response_model=DatasetWithSelection,
     status_code=status.HTTP_201_CREATED,
     responses=not_found("a demo id names no demo.")
-    | conflict("a dataset of that name exists, or the selection is empty or holds demos not saved or trashed."),
+    | conflict(
+        "a dataset of that name exists, or the selection is empty (or, with leave_out, nothing is left) "
+        "or holds demos not saved or trashed."
+    ),
 )
-def create_dataset(studio: StudioDep, request: DatasetCreate) -> DatasetPublic:
-    """A new dataset from demo ids or a filter; answers its `id` and first `version_id`."""
-    dataset, _ = studio.datasets.create(request)
-    assert dataset.id is not None
-    return studio.datasets.public(dataset.id)
+def create_dataset(studio: StudioDep, request: DatasetCreate) -> DatasetWithSelection:
+    """A new dataset from demo ids or a filter; answers its `id`, first `version_id`, and
+    what of the selection was left out (`leave_out`) or went in though excluded."""
+    return studio.datasets.answer(studio.datasets.create_reporting(request))
 
 
 @router.get("", response_model=DatasetList)
@@ -59,11 +63,10 @@ def get_dataset(studio: StudioDep, dataset_id: DatasetId) -> DatasetPublic:
     return studio.datasets.public(dataset_id)
 
 
-@router.patch("/{dataset_id}", response_model=DatasetPublic, responses=UNUSABLE_DEMOS)
-def change_dataset(studio: StudioDep, dataset_id: DatasetId, request: DatasetChange) -> DatasetPublic:
+@router.patch("/{dataset_id}", response_model=DatasetWithSelection, responses=UNUSABLE_DEMOS)
+def change_dataset(studio: StudioDep, dataset_id: DatasetId, request: DatasetChange) -> DatasetWithSelection:
     """Every change makes a new immutable version; older versions stay as they were."""
-    studio.datasets.change(dataset_id, request)
-    return studio.datasets.public(dataset_id)
+    return studio.datasets.answer(studio.datasets.change_reporting(dataset_id, request))
 
 
 @router.get("/{dataset_id}/versions", response_model=list[DatasetVersionPublic])

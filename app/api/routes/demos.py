@@ -13,7 +13,6 @@ from app.api.deps import AdminOnly, StudioDep
 from app.api.error_responses import STORAGE_FAILED, conflict, not_found
 from app.api.stored_files import stored_file_response
 from app.filters import SORT_FIELDS, DemoFilter
-from app.library import public
 from app.models import (
     MAX_ROW_ID,
     TAG_MAX_LENGTH,
@@ -80,7 +79,7 @@ def list_demos(studio: StudioDep, query: Annotated[DemoQuery, Query()]) -> DemoL
     """Demos matching every filter given; `items` is one page, `total` counts them all."""
     demo_filter = DemoFilter(**query.model_dump(exclude={"sort", "limit", "offset"}))
     demos, total = studio.library.search(demo_filter, query.sort, query.limit, query.offset)
-    return DemoList(items=[public(d) for d in demos], total=total)
+    return DemoList(items=studio.library.public_demos(demos), total=total)
 
 
 @router.post(
@@ -132,7 +131,7 @@ def get_demo(studio: StudioDep, demo_id: DemoId) -> DemoDetail:
     """A demo's metadata and quality, with its per-step series for plotting."""
     demo = studio.library.get(demo_id)
     series = _series(studio.library.load(demo)) if demo.file_path else _empty_series()
-    return DemoDetail(**public(demo).model_dump(), series=series)
+    return DemoDetail(**studio.library.public_demo(demo).model_dump(), series=series)
 
 
 @router.get("/{demo_id}/trajectory", response_class=FileResponse)
@@ -160,18 +159,18 @@ def get_trajectory(studio: StudioDep, demo_id: DemoId) -> Response:
 )
 def update_demo(studio: StudioDep, demo_id: DemoId, changes: DemoUpdate) -> DemoPublic:
     """Change tags (the whole list), rating, notes, excluded or operator."""
-    return public(studio.library.update(demo_id, changes))
+    return studio.library.public_demo(studio.library.update(demo_id, changes))
 
 
 @router.delete("/{demo_id}", response_model=DemoPublic, responses=conflict("the demo is being recorded."))
 def trash_demo(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
     """Move a demo to the trash (restore brings it back; purge deletes it for good)."""
-    return public(studio.library.trash(demo_id))
+    return studio.library.public_demo(studio.library.trash(demo_id))
 
 
 @router.post("/{demo_id}/restore", response_model=DemoPublic, responses=conflict("the demo is being recorded."))
 def restore_demo(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
-    return public(studio.library.restore(demo_id))
+    return studio.library.public_demo(studio.library.restore(demo_id))
 
 
 @router.post(
@@ -192,7 +191,7 @@ def purge_demo(studio: StudioDep, demo_id: DemoId) -> None:
 )
 def keep_incomplete(studio: StudioDep, demo_id: DemoId) -> DemoPublic:
     """Save what an interrupted recording flushed before its process died."""
-    return public(studio.library.keep_incomplete(demo_id))
+    return studio.library.public_demo(studio.library.keep_incomplete(demo_id))
 
 
 @router.post(

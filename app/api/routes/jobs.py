@@ -15,7 +15,7 @@ from app.api.deps import StudioDep
 from app.api.error_responses import conflict, not_found
 from app.job_queue import JobConflictError, JobNotFoundError, JobQueue
 from app.jobs import JobRequest, submit_job
-from app.models import MAX_ROW_ID, Job
+from app.models import MAX_ROW_ID, Job, JobPhase
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -38,8 +38,12 @@ class JobPublic(BaseModel):
     attempts: int
     cancel_requested: bool
     error: str | None
+    """Why the job failed, in one sentence; the traceback is in its log (at debug level)."""
     artifacts: dict[str, Any]
     policy_id: int | None
+    phase: JobPhase | None = None
+    """What the job is doing now (or was doing when it ended): loading demos, training,
+    exporting, evaluating k of N episodes..."""
 
 
 class JobList(BaseModel):

@@ -76,6 +76,9 @@ class RobotPublic(BaseModel):
     run_id: int | None
     """The run in progress, if any."""
     campaign_running: bool
+    campaign_id: int | None
+    """The robot's newest campaign since the studio started (GET /{id}/sim2real has its
+    progress); None before its first, so a page need not ask and be answered 404."""
 
 
 class RobotList(BaseModel):
@@ -155,6 +158,7 @@ def _public(hub: RobotHub, robot: Robot) -> RobotPublic:
         token_revoked=robot.token_revoked_at is not None,
         run_id=hub.active_run_id(robot.id),
         campaign_running=hub.campaign_running(robot.id),
+        campaign_id=campaign.id if (campaign := hub.campaigns.get(robot.id)) is not None else None,
     )
 
 

@@ -425,7 +425,8 @@ export interface paths {
         put?: never;
         /**
          * Create Dataset
-         * @description A new dataset from demo ids or a filter; answers its `id` and first `version_id`.
+         * @description A new dataset from demo ids or a filter; answers its `id`, first `version_id`, and
+         *     what of the selection was left out (`leave_out`) or went in though excluded.
          */
         post: operations["create_dataset_api_datasets_post"];
         delete?: never;
@@ -1142,12 +1143,24 @@ export interface components {
              * @default
              */
             note?: string;
+            /**
+             * Leave Out
+             * @description true: leave out the demos that should not go into a dataset (excluded, not saved, in the trash) and name them in the answer's `left_out`, as the Library does with a selection; false: a demo not saved or in the trash is refused (409), and an excluded id named goes in.
+             * @default false
+             */
+            leave_out?: boolean;
         };
         /** DatasetCreate */
         DatasetCreate: {
             /** Demo Ids */
             demo_ids?: number[] | null;
             filter?: components["schemas"]["DemoFilter"] | null;
+            /**
+             * Leave Out
+             * @description true: leave out the demos that should not go into a dataset (excluded, not saved, in the trash) and name them in the answer's `left_out`, as the Library does with a selection; false: a demo not saved or in the trash is refused (409), and an excluded id named goes in.
+             * @default false
+             */
+            leave_out?: boolean;
             /** Name */
             name: string;
             /**
@@ -1215,6 +1228,39 @@ export interface components {
              * Format: date-time
              */
             created_at: string;
+        };
+        /**
+         * DatasetWithSelection
+         * @description A dataset after a new version, with how the version's selection went.
+         */
+        DatasetWithSelection: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            /** Description */
+            description: string;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Version Id */
+            version_id: number;
+            /** Version */
+            version: number;
+            /** Demo Count */
+            demo_count: number;
+            /** Versions */
+            versions: number;
+            /** Tasks */
+            tasks: string[];
+            /** Selected */
+            selected: number;
+            /** Left Out */
+            left_out: components["schemas"]["LeftOutDemo"][];
+            /** Excluded Included */
+            excluded_included: number[];
         };
         /** DemoDetail */
         DemoDetail: {
@@ -1305,6 +1351,7 @@ export interface components {
             size_bytes: number;
             /** Tags */
             tags: string[];
+            outlier_peers?: components["schemas"]["OutlierPeers"] | null;
             series: components["schemas"]["DemoSeries"];
         };
         /**
@@ -1451,6 +1498,7 @@ export interface components {
             size_bytes: number;
             /** Tags */
             tags: string[];
+            outlier_peers?: components["schemas"]["OutlierPeers"] | null;
         };
         /**
          * DemoSeries
@@ -1614,6 +1662,31 @@ export interface components {
             /** Points */
             points: components["schemas"]["MetricPoint"][];
         };
+        /**
+         * JobPhase
+         * @description What a running job is doing now, and how far along that is: stored as JSON in
+         *     `Job.phase`, written by the worker (`worker.context.JobContext.phase`).
+         */
+        JobPhase: {
+            name: components["schemas"]["JobPhaseName"];
+            /** Done */
+            done: number;
+            /** Total */
+            total: number | null;
+            /** Unit */
+            unit: string;
+            /**
+             * Started At
+             * Format: date-time
+             */
+            started_at: string;
+        };
+        /**
+         * JobPhaseName
+         * @description The phases of a job, in the order a train job goes through them.
+         * @enum {string}
+         */
+        JobPhaseName: "loading_demos" | "warm_start" | "training" | "choosing" | "exporting" | "evaluating";
         /** JobPublic */
         JobPublic: {
             /** Id */
@@ -1655,6 +1728,7 @@ export interface components {
             };
             /** Policy Id */
             policy_id: number | null;
+            phase?: components["schemas"]["JobPhase"] | null;
         };
         /** JobRequest */
         JobRequest: {
@@ -1686,6 +1760,18 @@ export interface components {
             /** Policy Id */
             policy_id?: number | null;
         };
+        /** LeftOutDemo */
+        LeftOutDemo: {
+            /** Id */
+            id: number;
+            reason: components["schemas"]["LeftOutReason"];
+        };
+        /**
+         * LeftOutReason
+         * @description Why a selected demo stayed out of a version, worst first.
+         * @enum {string}
+         */
+        LeftOutReason: "trashed" | "recording" | "incomplete" | "excluded";
         /** LogLine */
         LogLine: {
             /** Id */
@@ -1737,6 +1823,24 @@ export interface components {
              * Format: date-time
              */
             created_at: string;
+        };
+        /**
+         * OutlierPeers
+         * @description What a demo's outlier verdict compared it with (`app.outliers`): the saved demos, not
+         *     in the trash, of its task and source, and of its operator when operators are compared
+         *     apart (`DOLLY_OUTLIERS_BY_OPERATOR`).
+         */
+        OutlierPeers: {
+            /** Task */
+            task: string;
+            /** Source */
+            source: string;
+            /** Operator */
+            operator?: string | null;
+            /** Count */
+            count: number;
+            /** Needed */
+            needed: number;
         };
         /** PasswordChange */
         PasswordChange: {
@@ -1856,6 +1960,8 @@ export interface components {
             run_id: number | null;
             /** Campaign Running */
             campaign_running: boolean;
+            /** Campaign Id */
+            campaign_id: number | null;
         };
         /**
          * Role
@@ -3745,7 +3851,7 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["DatasetPublic"];
+                    "application/json": components["schemas"]["DatasetWithSelection"];
                 };
             };
             /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
@@ -3775,7 +3881,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Conflict: a dataset of that name exists, or the selection is empty or holds demos not saved or trashed. */
+            /** @description Conflict: a dataset of that name exists, or the selection is empty (or, with leave_out, nothing is left) or holds demos not saved or trashed. */
             409: {
                 headers: {
                     [name: string]: unknown;
@@ -3885,7 +3991,7 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["DatasetPublic"];
+                    "application/json": components["schemas"]["DatasetWithSelection"];
                 };
             };
             /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
@@ -3915,7 +4021,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Conflict: the selection is empty, or holds demos that are not saved or are in the trash. */
+            /** @description Conflict: the selection is empty (or, with leave_out, nothing is left), or holds demos not saved or in the trash. */
             409: {
                 headers: {
                     [name: string]: unknown;

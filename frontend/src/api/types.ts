@@ -11,6 +11,10 @@ export type DemoUpdate = Schemas["DemoUpdate"];
 export type DemoFilter = Schemas["DemoFilter"];
 export type DatasetCreate = Schemas["DatasetCreate"];
 export type Dataset = Schemas["DatasetPublic"];
+/** A dataset after a new version, with what of its selection was left out. */
+export type DatasetWithSelection = Schemas["DatasetWithSelection"];
+export type LeftOutReason = Schemas["LeftOutReason"];
+export type OutlierPeers = Schemas["OutlierPeers"];
 export type ViewerInfo = Schemas["ViewerInfo"];
 export type TagMode = Schemas["TagMode"];
 
@@ -22,6 +26,8 @@ export type Job = Schemas["JobPublic"];
 export type JobList = Schemas["JobList"];
 export type JobRequest = Schemas["JobRequest"];
 export type JobMetrics = Schemas["JobMetrics"];
+export type JobPhase = Schemas["JobPhase"];
+export type JobPhaseName = Schemas["JobPhaseName"];
 export type MetricPoint = Schemas["MetricPoint"];
 export type LogLine = Schemas["LogLine"];
 export type Policy = Schemas["PolicyPublic"];

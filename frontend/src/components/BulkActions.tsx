@@ -1,6 +1,8 @@
 import { useState } from "preact/hooks";
 import { parseTagList } from "../api/listQuery";
 import { useBlocked } from "../auth/useAuth";
+import type { LeftOutReason } from "../api/types";
+import { describeLeftOut } from "../library/datasetSelection";
 
 export interface BulkHandlers {
   addTags: (tags: string[]) => void;
@@ -13,11 +15,14 @@ export interface BulkHandlers {
 
 export function BulkActions({
   selected,
+  leftOut,
   total,
   busy,
   handlers,
 }: {
   selected: number;
+  /** Why each selected demo that cannot go into a dataset stays out (excluded, interrupted...). */
+  leftOut: readonly LeftOutReason[];
   /** Demos matching the current filter (what a dataset gets with nothing selected). */
   total: number | null;
   busy: boolean;
@@ -31,9 +36,16 @@ export function BulkActions({
   const blocked = useBlocked("operator");
   const off = busy || blocked !== null;
   const why = blocked ? `curating ${blocked}` : undefined;
+  const going = selected - leftOut.length;
+  const nothingToMake = !none && going <= 0;
   return (
     <section class="panel bulk" data-testid="bulk-actions">
       <span data-testid="selection-count">{none ? "No demos selected" : `${selected} selected`}</span>
+      {!none && leftOut.length > 0 && (
+        <span class="left-out" data-testid="selection-left-out">
+          {describeLeftOut(leftOut)} will be left out of a dataset
+        </span>
+      )}
       {!none && (
         <button type="button" class="small" data-testid="clear-selection" onClick={handlers.clearSelection}>
           clear
@@ -78,11 +90,18 @@ export function BulkActions({
           type="button"
           class="primary"
           data-testid="make-dataset-button"
-          disabled={off || name.trim() === ""}
+          disabled={off || name.trim() === "" || nothingToMake}
           onClick={() => handlers.makeDataset(name.trim())}
-          title={why ?? (none ? "From every demo matching the current filter" : "From the selected demos")}
+          title={
+            why ??
+            (none
+              ? "From every demo matching the current filter"
+              : nothingToMake
+                ? "None of the selected demos can go into a dataset"
+                : "From the selected demos, less those excluded, interrupted or in the trash")
+          }
         >
-          Make dataset {none ? `from filter${total !== null ? ` (${total})` : ""}` : `from ${selected}`}
+          Make dataset {none ? `from filter${total !== null ? ` (${total})` : ""}` : `from ${Math.max(going, 0)}`}
         </button>
       </span>
     </section>

@@ -4,7 +4,9 @@ import { getDemo } from "../api/library";
 import type { DemoDetail as Detail, DemoSeries } from "../api/types";
 import { FRAME, TARGET } from "../teleop/protocol";
 import { TARGET_BOX, indexAt, scale, squareBounds, subjectBox } from "./geometry";
-import { compact, num, shortDate } from "./format";
+import { framingText, jerkText, num, pctText, shortDate } from "./format";
+import { JERK_HELP } from "./metricHelp";
+import { outlierVerdict } from "../library/outliers";
 
 const FRAME_SCALE = 3; // the 120 x 80 frame drawn at 360 x 240 CSS pixels
 const PATH_SIZE = 240;
@@ -161,8 +163,8 @@ export function DemoDetailPanel({ demoId, onClose }: { demoId: number; onClose: 
     <aside class="panel detail" data-testid="demo-detail" data-detail-id={demoId}>
       <header>
         <h3>Demo {demoId}</h3>
-        <button type="button" class="small" data-testid="detail-close" onClick={onClose} aria-label="Close">
-          ✕
+        <button type="button" class="small" data-testid="detail-close" onClick={onClose} title={`Close demo ${demoId}'s detail`}>
+          Close
         </button>
       </header>
       {error && (
@@ -175,7 +177,13 @@ export function DemoDetailPanel({ demoId, onClose }: { demoId: number; onClose: 
         <>
           <div class="detail-meta">
             {detail.task} · {detail.start} · {detail.operator || "no operator"} · {shortDate(detail.created_at)} ·{" "}
-            {detail.success ? "success" : "no success"} · {detail.length} steps · jerk {compact(detail.jerk)}
+            {detail.success ? "success" : "no success"} · {detail.length} steps · path {num(detail.path_length_m, 1)} m ·{" "}
+            <abbr title={JERK_HELP}>jerk</abbr> {jerkText(detail.jerk)}
+            {outlierVerdict(detail) && (
+              <p class={detail.outlier ? "outlier-verdict flagged" : "outlier-verdict"} data-testid="detail-outlier">
+                {outlierVerdict(detail)}
+              </p>
+            )}
             {detail.notes && <p class="notes">{detail.notes}</p>}
           </div>
           <div class="detail-canvases">
@@ -188,9 +196,9 @@ export function DemoDetailPanel({ demoId, onClose }: { demoId: number; onClose: 
                 data-testid="detail-frame-canvas"
                 aria-label="Schematic camera frame: subject box and the dashed target box"
               />
-              <figcaption>
-                frame: x {num(series.x[index], 1)} (→{TARGET.x}), y {num(series.y[index], 1)} (→{TARGET.y}), area{" "}
-                {num(series.area[index], 2)}% (→{TARGET.area})
+              <figcaption data-testid="detail-framing">
+                subject: {framingText(series.x[index], series.y[index], series.area[index])} (target: centred,{" "}
+                {pctText(TARGET.area)} of the frame)
               </figcaption>
             </figure>
             <figure>
@@ -208,7 +216,7 @@ export function DemoDetailPanel({ demoId, onClose }: { demoId: number; onClose: 
           </div>
           <div class="row">
             <button type="button" class="primary" data-testid="detail-play" onClick={togglePlay} disabled={times.length === 0}>
-              {playing ? "❚❚ Pause" : "▶ Play"}
+              {playing ? "Pause" : "Play"}
             </button>
             <input
               type="range"

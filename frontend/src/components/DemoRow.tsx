@@ -2,8 +2,10 @@ import { useEffect, useState } from "preact/hooks";
 import { parseTagList } from "../api/listQuery";
 import { trajectoryUrl } from "../api/client";
 import type { Demo, DemoUpdate } from "../api/types";
-import { compact, num, shortDate } from "./format";
+import { areaErrorText, jerkText, num, shortDate, xErrorText, yErrorText } from "./format";
+import { FRAMING_HELP, JERK_HELP } from "./metricHelp";
 import { useBlocked } from "../auth/useAuth";
+import { outlierVerdict } from "../library/outliers";
 
 export interface RowActions {
   patch: (demo: Demo, changes: DemoUpdate) => void;
@@ -43,6 +45,7 @@ export function DemoRow({
   useEffect(() => setTags(tagsText), [tagsText]);
   const tagsDirty = tags !== tagsText && parseTagList(tags).join(", ") !== tagsText;
   const saveTags = () => actions.patch(demo, { tags: parseTagList(tags) });
+  const verdict = outlierVerdict(demo) ?? undefined;
   const classes = [demo.outlier ? "outlier" : "", demo.excluded ? "excluded" : "", active ? "active" : "", trashed ? "trashed" : ""]
     .filter(Boolean)
     .join(" ");
@@ -68,16 +71,16 @@ export function DemoRow({
       <td class="num">
         {demo.id}
         {demo.outlier && (
-          <span class="outlier-badge" data-testid="outlier-badge" title={`outlier: ${(demo.outlier_reasons ?? []).join(", ")}`}>
-            ⚠
+          <span class="outlier-badge" data-testid="outlier-badge" title={verdict} aria-label={verdict}>
+            outlier
           </span>
         )}
         {demo.status !== "saved" && <span class={`status-badge ${demo.status}`}>{demo.status}</span>}
       </td>
-      <td class="nowrap">{shortDate(demo.created_at)}</td>
+      <td class="nowrap col-secondary">{shortDate(demo.created_at)}</td>
       <td>{demo.task}</td>
       <td>{demo.start}</td>
-      <td>{demo.operator || <span class="muted">—</span>}</td>
+      <td class="col-secondary">{demo.operator || <span class="muted">—</span>}</td>
       <td class="tags-cell">
         <input
           data-testid="row-tags"
@@ -115,14 +118,6 @@ export function DemoRow({
           ))}
         </select>
       </td>
-      <td class={demo.success ? "ok" : "bad"}>{demo.success ? "yes" : "no"}</td>
-      <td class="num">{demo.length}</td>
-      <td class="num">{num(demo.duration_s, 1)} s</td>
-      <td class="num">{num(demo.final_area_error)}</td>
-      <td class="num">{num(demo.final_x_error)}</td>
-      <td class="num">{num(demo.final_y_error)}</td>
-      <td class="num">{compact(demo.jerk)}</td>
-      <td class="num">{num(demo.path_length_m)} m</td>
       <td>
         <input
           type="checkbox"
@@ -134,46 +129,78 @@ export function DemoRow({
           onChange={(e) => actions.patch(demo, { excluded: e.currentTarget.checked })}
         />
       </td>
-      <td class="actions nowrap">
-        <button type="button" class="small" data-testid="row-play" onClick={() => actions.open(demo)} title="Open and play back">
-          ▶
-        </button>
-        {demo.status === "incomplete" && !trashed && (
-          <>
-            <button type="button" class="small" data-testid="row-keep" disabled={blocked !== null} onClick={() => actions.keep(demo)} title={why ?? "Save the steps recorded so far"}>
-              Keep
-            </button>
-            <button type="button" class="small danger" data-testid="row-discard" disabled={blocked !== null} title={why} onClick={() => actions.discard(demo)}>
-              Discard
-            </button>
-          </>
-        )}
-        {trashed ? (
-          <>
-            <button type="button" class="small" data-testid="row-restore" disabled={blocked !== null} title={why} onClick={() => actions.restore(demo)}>
-              Restore
-            </button>
+      <td class={demo.success ? "ok" : "bad"}>{demo.success ? "yes" : "no"}</td>
+      <td class="num col-secondary">{demo.length}</td>
+      <td class="num col-secondary">{num(demo.duration_s, 1)} s</td>
+      <td class="num" title={FRAMING_HELP.area}>
+        {areaErrorText(demo.final_area_error)}
+      </td>
+      <td class="num" title={FRAMING_HELP.x}>
+        {xErrorText(demo.final_x_error)}
+      </td>
+      <td class="num" title={FRAMING_HELP.y}>
+        {yErrorText(demo.final_y_error)}
+      </td>
+      <td class="num" title={JERK_HELP}>
+        {jerkText(demo.jerk)}
+      </td>
+      <td class="num col-secondary">{num(demo.path_length_m)} m</td>
+      <td class="row-actions-cell">
+        <div class="row-actions">
+          <button type="button" class="small" data-testid="row-play" onClick={() => actions.open(demo)} title={`Open demo ${demo.id} and play it back`}>
+            Open
+          </button>
+          {demo.status === "incomplete" && !trashed && (
+            <>
+              <button type="button" class="small" data-testid="row-keep" disabled={blocked !== null} onClick={() => actions.keep(demo)} title={why ?? "Save the steps recorded so far"}>
+                Keep
+              </button>
+              <button type="button" class="small danger" data-testid="row-discard" disabled={blocked !== null} title={why} onClick={() => actions.discard(demo)}>
+                Discard
+              </button>
+            </>
+          )}
+          {trashed ? (
+            <>
+              <button type="button" class="small" data-testid="row-restore" disabled={blocked !== null} title={why} onClick={() => actions.restore(demo)}>
+                Restore
+              </button>
+              <button
+                type="button"
+                class="small danger"
+                data-testid="row-purge"
+                disabled={purgeBlocked !== null}
+                title={purgeBlocked ? `purging ${purgeBlocked}` : "Delete for good, with its file"}
+                onClick={() => actions.purge(demo)}
+              >
+                Purge
+              </button>
+            </>
+          ) : (
             <button
               type="button"
-              class="small danger"
-              data-testid="row-purge"
-              disabled={purgeBlocked !== null}
-              title={purgeBlocked ? `purging ${purgeBlocked}` : "Delete for good, with its file"}
-              onClick={() => actions.purge(demo)}
+              class="small"
+              data-testid="row-trash"
+              disabled={blocked !== null}
+              onClick={() => actions.trash(demo)}
+              title={why ?? `Move demo ${demo.id} to the trash (restore it from there)`}
             >
-              Purge
+              Trash
             </button>
-          </>
-        ) : (
-          <button type="button" class="small" data-testid="row-trash" disabled={blocked !== null} onClick={() => actions.trash(demo)} title={why ?? "Move to the trash"}>
-            🗑
-          </button>
-        )}
-        {demo.status === "saved" && (
-          <a class="small" href={trajectoryUrl(demo.id)} download data-testid="row-download" title="Download the demo file (.npz)">
-            ⤓
-          </a>
-        )}
+          )}
+          {demo.status === "saved" && (
+            <a
+              class="small"
+              href={trajectoryUrl(demo.id)}
+              download
+              data-testid="row-download"
+              title={`Download demo ${demo.id}'s file (.npz)`}
+              aria-label={`Download demo ${demo.id}'s file`}
+            >
+              .npz
+            </a>
+          )}
+        </div>
       </td>
     </tr>
   );

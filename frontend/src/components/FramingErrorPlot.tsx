@@ -1,17 +1,31 @@
 import { useEffect, useRef } from "preact/hooks";
-import { ERROR_KEYS, type ErrorKey, type ErrorPoint, type ErrorSeries, errorRange, latestError, stepRange } from "../robot/framingErrors";
+import {
+  ERROR_KEYS,
+  ERROR_WORDS,
+  type ErrorKey,
+  type ErrorPoint,
+  type ErrorSeries,
+  errorPct,
+  errorRange,
+  errorWords,
+  latestError,
+  stepRange,
+} from "../robot/framingErrors";
+import { pctText } from "./format";
 import { scale } from "./geometry";
 
 const WIDTH = 640;
-const HEIGHT = 270;
-const LEFT = 52;
+const HEIGHT = 282;
+const LEFT = 100; // room for the axis labels ("too small 2.0%")
 const RIGHT = WIDTH - 8;
 const BOTTOM_AXIS = 16;
+const TITLE_HEIGHT = 14;
 
 export const REAL_COLOUR = "#4fc3f7";
 export const SIM_COLOUR = "#ffb74d";
 
-const LABELS: Record<ErrorKey, string> = { x: "x error", y: "y error", area: "area error %" };
+/** Each strip's title (the error's direction words are `ERROR_WORDS`). */
+const TITLES: Record<ErrorKey, string> = { x: "across the frame", y: "up and down the frame", area: "size" };
 
 function line(ctx: CanvasRenderingContext2D, points: readonly ErrorPoint[], key: ErrorKey, steps: [number, number], range: [number, number], top: number, bottom: number) {
   const [lo, hi] = range;
@@ -23,7 +37,7 @@ function line(ctx: CanvasRenderingContext2D, points: readonly ErrorPoint[], key:
       continue;
     }
     const px = scale(p.step, steps[0], steps[1], LEFT, RIGHT);
-    const py = scale(Math.min(hi, Math.max(lo, p[key])), lo, hi, bottom, top);
+    const py = scale(Math.min(hi, Math.max(lo, errorPct(key, p[key]))), lo, hi, bottom, top);
     if (pen) ctx.lineTo(px, py);
     else ctx.moveTo(px, py);
     pen = true;
@@ -31,7 +45,7 @@ function line(ctx: CanvasRenderingContext2D, points: readonly ErrorPoint[], key:
   ctx.stroke();
 }
 
-/** Three strips (x, y, area error) against the step, real and sim in two colours, 0 (on target) dashed. */
+/** Three strips (across, up and down, size) against the step, real and sim in two colours, on target dashed. */
 export function drawFramingErrors(ctx: CanvasRenderingContext2D, series: ErrorSeries): void {
   ctx.clearRect(0, 0, WIDTH, HEIGHT);
   const both = [series.real, series.sim];
@@ -39,16 +53,36 @@ export function drawFramingErrors(ctx: CanvasRenderingContext2D, series: ErrorSe
   const stripHeight = (HEIGHT - BOTTOM_AXIS) / ERROR_KEYS.length;
   ctx.font = "11px system-ui, sans-serif";
   ERROR_KEYS.forEach((key, i) => {
-    const top = i * stripHeight + 6;
+    const top = i * stripHeight + TITLE_HEIGHT + 4;
     const bottom = (i + 1) * stripHeight - 6;
-    const range = errorRange(both, key);
+    const words = ERROR_WORDS[key];
+    // The range is symmetric about the target in frame units; in percent it stays so.
+    const half = Math.abs(errorPct(key, errorRange(both, key)[1]));
+    const range: [number, number] = [-half, half];
     ctx.setLineDash([]);
     ctx.lineWidth = 1;
     ctx.strokeStyle = "#333a44";
     ctx.strokeRect(LEFT, top, RIGHT - LEFT, bottom - top);
     ctx.fillStyle = "#9aa4b2";
-    ctx.fillText(LABELS[key], 4, top + 11);
-    ctx.fillText(`±${range[1] >= 10 ? Math.round(range[1]) : range[1].toFixed(1)}`, 4, top + 24);
+    ctx.fillText(TITLES[key], LEFT, top - 4);
+    // The axis's ends and middle beside the box, at the heights they name, each with a
+    // tick: a scale, not a reading.
+    const extent = pctText(half, half >= 10 ? 0 : 1);
+    const ticks: [number, string][] = [
+      [half, `${words.up} ${extent}`],
+      [0, "on target"],
+      [-half, `${words.down} ${extent}`],
+    ];
+    ctx.textAlign = "right";
+    for (const [value, label] of ticks) {
+      const y = scale(value, -half, half, bottom, top);
+      ctx.fillText(label, LEFT - 6, y + 4);
+      ctx.beginPath();
+      ctx.moveTo(LEFT - 4, y);
+      ctx.lineTo(LEFT, y);
+      ctx.stroke();
+    }
+    ctx.textAlign = "left";
     const zero = scale(0, range[0], range[1], bottom, top);
     ctx.strokeStyle = "#e0e0e0";
     ctx.setLineDash([4, 4]);
@@ -62,14 +96,15 @@ export function drawFramingErrors(ctx: CanvasRenderingContext2D, series: ErrorSe
     line(ctx, series.sim, key, steps, range, top, bottom);
     ctx.strokeStyle = REAL_COLOUR;
     line(ctx, series.real, key, steps, range, top, bottom);
-    // The latest errors, right-aligned in the strip: real, then sim.
+    // The latest errors, above the strip's right end: real, then sim.
     ctx.textAlign = "right";
     const real = latestError(series.real, key);
     const sim = latestError(series.sim, key);
-    ctx.fillStyle = REAL_COLOUR;
-    ctx.fillText(real === null ? "real —" : `real ${real.toFixed(1)}`, RIGHT - 60, top + 11);
+    const simText = `sim now: ${sim === null ? "—" : errorWords(key, sim)}`;
     ctx.fillStyle = SIM_COLOUR;
-    ctx.fillText(sim === null ? "sim —" : `sim ${sim.toFixed(1)}`, RIGHT - 4, top + 11);
+    ctx.fillText(simText, RIGHT, top - 4);
+    ctx.fillStyle = REAL_COLOUR;
+    ctx.fillText(`real now: ${real === null ? "—" : errorWords(key, real)}`, RIGHT - ctx.measureText(simText).width - 14, top - 4);
     ctx.textAlign = "left";
   });
   ctx.fillStyle = "#9aa4b2";
@@ -108,7 +143,7 @@ export function FramingErrorPlot({ series }: { series: ErrorSeries }) {
         width={WIDTH}
         height={HEIGHT}
         data-testid="framing-error-plot"
-        aria-label="Framing errors x - 60, y - 40 and area - 10 against the step, real and sim, zero dashed"
+        aria-label="How far the subject is from where the shot wants it, against the step, on the robot (real) and its sim twin: across the frame and up and down it (percent of the frame), and its size (percent points of the frame); on target dashed"
       />
     </section>
   );

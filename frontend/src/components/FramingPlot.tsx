@@ -1,55 +1,110 @@
 import { useEffect, useRef } from "preact/hooks";
 import { type FramingSample, HISTORY_MS, teleop } from "../teleop/client";
 import { TARGET } from "../teleop/protocol";
+import { xOffsetPct, yOffsetPct } from "./format";
 import { scale } from "./geometry";
 
 const WIDTH = 480;
-const HEIGHT = 210;
+const HEIGHT = 240;
+const LEFT = 76; // room for the axis labels ("right 50%")
+const RIGHT = WIDTH - 6;
+const TITLE_HEIGHT = 14;
+
+/** A value on a strip's vertical axis, with the label that says where it is. */
+interface Tick {
+  value: number;
+  label: string;
+}
 
 interface Strip {
-  key: "x" | "y" | "area";
-  label: string;
+  title: string;
+  /** The value drawn: a percentage of the frame. */
+  value: (sample: FramingSample) => number;
   target: number;
+  /** The bottom and top of the axis, for the samples seen. */
   range: (samples: readonly FramingSample[]) => [number, number];
+  ticks: (range: [number, number]) => Tick[];
   colour: string;
 }
 
+// x and y as the subject's offset from the frame's centre in percent of its width and
+// height (the frame's edges are at 50%); y is drawn with "above" up, as the frame shows it.
 const STRIPS: Strip[] = [
-  { key: "x", label: "x", target: TARGET.x, range: () => [0, 120], colour: "#4fc3f7" },
-  { key: "y", label: "y", target: TARGET.y, range: () => [0, 80], colour: "#aed581" },
   {
-    key: "area",
-    label: "area %",
+    title: "across the frame",
+    value: (s) => xOffsetPct(s.x),
+    target: 0,
+    range: () => [-50, 50],
+    ticks: () => [
+      { value: 50, label: "right 50%" },
+      { value: 0, label: "centre" },
+      { value: -50, label: "left 50%" },
+    ],
+    colour: "#4fc3f7",
+  },
+  {
+    title: "up and down the frame",
+    value: (s) => -yOffsetPct(s.y),
+    target: 0,
+    range: () => [-50, 50],
+    ticks: () => [
+      { value: 50, label: "above 50%" },
+      { value: 0, label: "centre" },
+      { value: -50, label: "below 50%" },
+    ],
+    colour: "#aed581",
+  },
+  {
+    title: "size: share of the frame",
+    value: (s) => s.area,
     target: TARGET.area,
     // Area grows from ~2 to the target 10 and past it when too close: scale to what is seen.
     range: (samples) => [0, Math.max(15, ...samples.map((s) => s.area * 1.1))],
+    ticks: ([, hi]) => [
+      { value: hi, label: `${Math.round(hi)}%` },
+      { value: TARGET.area, label: `target ${TARGET.area}%` },
+      { value: 0, label: "0%" },
+    ],
     colour: "#ffb74d",
   },
 ];
 
-/** Draw the last 10 s of framing: three strips (x, y, area) with the targets dashed. */
+/** Draw the last 10 s of framing: three strips (across, up and down, size), the targets dashed. */
 export function drawFraming(ctx: CanvasRenderingContext2D, samples: readonly FramingSample[], now: number): void {
   ctx.clearRect(0, 0, WIDTH, HEIGHT);
   const stripHeight = HEIGHT / STRIPS.length;
-  const left = 44;
-  const right = WIDTH - 6;
   ctx.font = "11px system-ui, sans-serif";
   STRIPS.forEach((strip, i) => {
-    const top = i * stripHeight + 6;
+    const top = i * stripHeight + TITLE_HEIGHT + 4;
     const bottom = (i + 1) * stripHeight - 6;
     const [lo, hi] = strip.range(samples);
-    ctx.strokeStyle = "#333a44";
     ctx.setLineDash([]);
-    ctx.strokeRect(left, top, right - left, bottom - top);
+    ctx.lineWidth = 1;
+    ctx.strokeStyle = "#333a44";
+    ctx.strokeRect(LEFT, top, RIGHT - LEFT, bottom - top);
+    // The strip's title above its box, in its line's colour; the axis labels beside the
+    // box at the heights they name, each with a tick, so they read as a scale, not a value.
+    ctx.fillStyle = strip.colour;
+    ctx.textAlign = "left";
+    ctx.fillText(strip.title, LEFT, top - 4);
     ctx.fillStyle = "#9aa4b2";
-    ctx.fillText(strip.label, 4, top + 12);
-    ctx.fillText(String(Math.round(hi)), 4, top + 24);
+    ctx.textAlign = "right";
+    for (const tick of strip.ticks([lo, hi])) {
+      const y = scale(tick.value, lo, hi, bottom, top);
+      ctx.fillText(tick.label, LEFT - 6, y + 4);
+      ctx.strokeStyle = "#5b6573";
+      ctx.beginPath();
+      ctx.moveTo(LEFT - 4, y);
+      ctx.lineTo(LEFT, y);
+      ctx.stroke();
+    }
+    ctx.textAlign = "left";
     const ty = scale(strip.target, lo, hi, bottom, top);
     ctx.strokeStyle = "#e0e0e0";
     ctx.setLineDash([4, 4]);
     ctx.beginPath();
-    ctx.moveTo(left, ty);
-    ctx.lineTo(right, ty);
+    ctx.moveTo(LEFT, ty);
+    ctx.lineTo(RIGHT, ty);
     ctx.stroke();
     ctx.setLineDash([]);
     ctx.strokeStyle = strip.colour;
@@ -61,8 +116,8 @@ export function drawFraming(ctx: CanvasRenderingContext2D, samples: readonly Fra
         pen = false; // a gap where the subject is out of frame
         continue;
       }
-      const px = scale(sample.at, now - HISTORY_MS, now, left, right);
-      const py = scale(Math.min(hi, Math.max(lo, sample[strip.key])), lo, hi, bottom, top);
+      const px = scale(sample.at, now - HISTORY_MS, now, LEFT, RIGHT);
+      const py = scale(Math.min(hi, Math.max(lo, strip.value(sample))), lo, hi, bottom, top);
       if (pen) ctx.lineTo(px, py);
       else ctx.moveTo(px, py);
       pen = true;
@@ -93,8 +148,9 @@ export function FramingPlot() {
         width={WIDTH}
         height={HEIGHT}
         data-testid="framing-plot"
-        aria-label="Framing x, y and area over the last 10 seconds, targets dashed"
+        aria-label="Where the subject is over the last 10 seconds: across the frame and up and down it (percent of the frame from its centre), and its size (percent of the frame); targets dashed"
       />
+      <p class="muted small-text">Dashed: where the shot wants the subject. A new take starts the plot afresh.</p>
     </section>
   );
 }

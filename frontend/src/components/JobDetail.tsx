@@ -1,7 +1,9 @@
 import { useEffect, useMemo, useRef, useState } from "preact/hooks";
 import { getJobLogs, getJobMetrics } from "../api/training";
 import type { Job, LogLine, MetricPoint } from "../api/types";
-import { jobInfo } from "../training/jobInfo";
+import { useBlocked } from "../auth/useAuth";
+import { canCancel, jobInfo } from "../training/jobInfo";
+import { currentPhase, phaseText } from "../training/phase";
 import { isActive } from "../training/progress";
 import { curveSeries, curvesFor } from "../training/series";
 import { LearningCurve } from "./LearningCurve";
@@ -20,8 +22,11 @@ function logTime(iso: string): string {
   return Number.isNaN(date.getTime()) ? iso : date.toLocaleTimeString([], { hour12: false });
 }
 
+/** The log's tracebacks (JobQueue.fail writes a failure's at debug level): kept behind "details". */
+const isTrace = (line: LogLine) => line.level === "debug";
+
 /** A job's learning curves and log, following both while the job is live. */
-export function JobDetail({ job, onClose }: { job: Job; onClose: () => void }) {
+export function JobDetail({ job, onClose, onCancel }: { job: Job; onClose: () => void; onCancel: (job: Job) => void }) {
   const [points, setPoints] = useState<MetricPoint[]>([]);
   const [lines, setLines] = useState<LogLine[]>([]);
   const [error, setError] = useState<string | null>(null);
@@ -30,6 +35,9 @@ export function JobDetail({ job, onClose }: { job: Job; onClose: () => void }) {
   const stickToBottom = useRef(true);
   const live = isActive(job.status);
   const info = jobInfo(job);
+  const phase = currentPhase(job);
+  const blocked = useBlocked("operator");
+  const cancelling = job.cancel_requested && live;
 
   // The parent keys this panel by job id, so another job starts afresh; a poll still on
   // its way when the panel closes must not write into it.
@@ -70,6 +78,7 @@ export function JobDetail({ job, onClose }: { job: Job; onClose: () => void }) {
     if (box && stickToBottom.current) box.scrollTop = box.scrollHeight;
   }, [lines]);
 
+  const trace = useMemo(() => lines.filter(isTrace).pop() ?? null, [lines]);
   const curves = useMemo(() => curvesFor(info.algo).map((curve) => ({ curve, series: curveSeries(points, curve) })), [points, info.algo]);
 
   return (
@@ -78,9 +87,23 @@ export function JobDetail({ job, onClose }: { job: Job; onClose: () => void }) {
         <h2>
           Job {job.id} <span class="muted">· {info.algo} {info.task ?? ""} · {job.status}</span>
         </h2>
-        <button type="button" class="small" data-testid="job-detail-close" onClick={onClose}>
-          Close
-        </button>
+        <span class="header-buttons">
+          {live && (
+            <button
+              type="button"
+              class="small danger"
+              data-testid="job-detail-cancel"
+              disabled={!canCancel(job) || blocked !== null}
+              title={blocked ? `cancelling ${blocked}` : cancelling ? "cancel requested: the worker stops at its next check" : "cancel this job"}
+              onClick={() => onCancel(job)}
+            >
+              {cancelling ? "Cancelling…" : "Cancel"}
+            </button>
+          )}
+          <button type="button" class="small" data-testid="job-detail-close" onClick={onClose}>
+            Close
+          </button>
+        </span>
       </header>
       <div class="detail-meta">
         {job.timesteps_done.toLocaleString("en-US")}
@@ -88,6 +111,26 @@ export function JobDetail({ job, onClose }: { job: Job; onClose: () => void }) {
         {points.length === 1 ? "" : "s"}
         {live && " · following"}
       </div>
+      {phase && (
+        <div class="detail-phase" data-testid="job-detail-phase">
+          now: {phaseText(phase)}
+        </div>
+      )}
+      {job.status === "failed" && job.error && (
+        <div class="job-failure" data-testid="job-failure">
+          <p class="notice error" role="alert" data-testid="job-failure-sentence">
+            {job.error}
+          </p>
+          {trace && (
+            <details data-testid="job-failure-details">
+              <summary>details</summary>
+              <pre class="job-trace" data-testid="job-failure-trace">
+                {trace.message}
+              </pre>
+            </details>
+          )}
+        </div>
+      )}
       {error && (
         <div class="notice error" role="alert" data-testid="job-detail-error">
           {error}
@@ -110,12 +153,21 @@ export function JobDetail({ job, onClose }: { job: Job; onClose: () => void }) {
       >
         {lines.length === 0
           ? "no log lines yet"
-          : lines.map((line) => (
-              <div key={line.id} class={`log-line log-${line.level}`} data-log-id={line.id}>
-                <span class="muted">{logTime(line.created_at)}</span> {line.level !== "info" && <b>{line.level} </b>}
-                {line.message}
-              </div>
-            ))}
+          : lines.map((line) =>
+              isTrace(line) ? (
+                <details key={line.id} class="log-line log-debug" data-log-id={line.id}>
+                  <summary>
+                    <span class="muted">{logTime(line.created_at)}</span> details
+                  </summary>
+                  <div class="log-trace">{line.message}</div>
+                </details>
+              ) : (
+                <div key={line.id} class={`log-line log-${line.level}`} data-log-id={line.id}>
+                  <span class="muted">{logTime(line.created_at)}</span> {line.level !== "info" && <b>{line.level} </b>}
+                  {line.message}
+                </div>
+              ),
+            )}
       </pre>
     </aside>
   );

@@ -2,7 +2,8 @@ import type { Job } from "../api/types";
 import { useBlocked } from "../auth/useAuth";
 import { routeHref } from "../router";
 import { canCancel, jobInfo } from "../training/jobInfo";
-import { etaText, percent } from "../training/progress";
+import { currentPhase, jobEtaText, phaseFraction, phaseText } from "../training/phase";
+import { percent } from "../training/progress";
 import { shortDate } from "./format";
 
 /** Clicks on the row's own controls must not also open the detail panel. */
@@ -28,6 +29,8 @@ export function JobRow({
   const progress = Math.min(1, Math.max(0, job.progress));
   const cancelling = job.cancel_requested && (job.status === "queued" || job.status === "running");
   const blocked = useBlocked("operator");
+  const phase = currentPhase(job);
+  const phaseDone = phase ? phaseFraction(phase) : null;
   return (
     <tr
       data-testid="job-row"
@@ -41,10 +44,10 @@ export function JobRow({
       <td class="num">{job.id}</td>
       <td title={shortDate(job.created_at)}>{info.algo}</td>
       <td>{info.task ?? "—"}</td>
-      <td class="num" data-testid="job-dataset">
+      <td class="num col-secondary" data-testid="job-dataset">
         {info.datasetVersion ?? "—"}
       </td>
-      <td class="num">{info.seed ?? "—"}</td>
+      <td class="num col-secondary">{info.seed ?? "—"}</td>
       <td>
         <span class={`job-status ${job.status}`} data-testid="job-status">
           {job.status}
@@ -64,12 +67,30 @@ export function JobRow({
           <div class="progress-bar" style={{ width: `${progress * 100}%` }} />
           <span class="progress-text">{percent(progress)}</span>
         </div>
+        {phase && (
+          // The phase under way, and its own progress (the bar above counts training steps).
+          <div class="job-phase" data-testid="job-phase" data-phase={phase.name} title={phaseText(phase)}>
+            <span>{phaseText(phase, false)}</span>
+            {phaseDone !== null && (
+              <div
+                class="phase-bar"
+                role="progressbar"
+                aria-label={phaseText(phase)}
+                aria-valuemin={0}
+                aria-valuemax={100}
+                aria-valuenow={Math.floor(phaseDone * 100)}
+              >
+                <div style={{ width: `${phaseDone * 100}%` }} />
+              </div>
+            )}
+          </div>
+        )}
       </td>
       <td class="num nowrap" data-testid="job-eta">
-        {etaText(job, now)}
+        {jobEtaText(job, now)}
       </td>
-      <td class="num">{job.attempts}</td>
-      <td class="mono small-text" data-testid="job-worker">
+      <td class="num col-secondary">{job.attempts}</td>
+      <td class="mono small-text col-secondary" data-testid="job-worker">
         {job.worker_id ?? "—"}
       </td>
       <td>
@@ -88,7 +109,7 @@ export function JobRow({
           </span>
         )}
       </td>
-      <td>
+      <td class="job-actions">
         {(job.status === "queued" || job.status === "running") && (
           <button
             type="button"

@@ -1,5 +1,7 @@
 import type { LiveConnection } from "../robot/live";
 import type { LiveView } from "../robot/liveView";
+import { type ExpertFigure, expertText } from "../training/expert";
+import { RETURN_HELP } from "./metricHelp";
 
 export function connectionText(connection: LiveConnection): string {
   switch (connection.kind) {
@@ -26,7 +28,16 @@ function simText(view: LiveView): string {
 }
 
 /** The run shown (status, step, outcome and reason) and the feed's events, newest first. */
-export function LiveRunPanel({ connection, view }: { connection: LiveConnection; view: LiveView }) {
+export function LiveRunPanel({
+  connection,
+  view,
+  expert,
+}: {
+  connection: LiveConnection;
+  view: LiveView;
+  /** The scripted expert's figure on the deployed policy's task: the reward's scale. */
+  expert?: ExpertFigure | undefined;
+}) {
   const reward = (value: number | null) => (value === null ? "—" : value.toFixed(2));
   return (
     <section class="panel live-run">
@@ -68,9 +79,12 @@ export function LiveRunPanel({ connection, view }: { connection: LiveConnection;
           <dd data-testid="sim-outcome">{simText(view)}</dd>
         </div>
         <div>
-          <dt>reward real / sim</dt>
-          <dd>
+          <dt>
+            <abbr title={expert ? `${RETURN_HELP} Here: ${expertText(expert)}.` : RETURN_HELP}>return</abbr> real / sim
+          </dt>
+          <dd data-testid="run-return">
             {reward(view.totalReward)} / {reward(view.simTotalReward)}
+            {expert && <span class="muted"> (expert {expert.meanReturn.toFixed(2)})</span>}
           </dd>
         </div>
       </dl>

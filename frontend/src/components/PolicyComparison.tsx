@@ -1,13 +1,25 @@
 import type { Policy } from "../api/types";
-import { comparisonRows } from "../training/comparison";
+import { COMPARISON_ROWS, comparisonRows, comparisonTitle } from "../training/comparison";
+import type { ExpertFigure } from "../training/expert";
+
+const capitalised = (text: string) => text.charAt(0).toUpperCase() + text.slice(1);
 
 /** The selected policies side by side, a column each, the best of each row marked. */
-export function PolicyComparison({ policies, onClose }: { policies: readonly Policy[]; onClose: () => void }) {
-  const rows = comparisonRows(policies);
+export function PolicyComparison({
+  policies,
+  experts,
+  onClose,
+}: {
+  policies: readonly Policy[];
+  /** The scripted expert's figures by task: a row for the return's scale. */
+  experts: ReadonlyMap<string, ExpertFigure>;
+  onClose: () => void;
+}) {
+  const rows = comparisonRows(policies, COMPARISON_ROWS, experts);
   return (
     <section class="panel comparison" data-testid="policy-comparison">
       <header>
-        <h3>Comparison of {policies.length} policies</h3>
+        <h3 data-testid="policy-comparison-title">{comparisonTitle(policies)}</h3>
         <button type="button" class="small" data-testid="policy-comparison-close" onClick={onClose}>
           Close
         </button>
@@ -38,7 +50,7 @@ export function PolicyComparison({ policies, onClose }: { policies: readonly Pol
               return (
                 <tr key={row.id} data-testid="comparison-row" data-metric={row.id} class={groupStart ? "group-start" : ""}>
                   <th scope="row" title={row.better ? `${row.better} is better` : "no better direction"}>
-                    {row.label}
+                    {row.help ? <abbr title={`${row.help}${row.better ? ` ${capitalised(row.better)} is better.` : ""}`}>{row.label}</abbr> : row.label}
                   </th>
                   {row.cells.map((cell, i) => {
                     const best = row.best.has(i);

@@ -1,7 +1,9 @@
 import { POLICY_FILES, policyFileUrl } from "../api/training";
 import type { Policy } from "../api/types";
 import { stepsLabel } from "../training/jobRequests";
+import { type ExpertFigure, expertText } from "../training/expert";
 import {
+  exportCheckText,
   framedText,
   isEvaluated,
   metric,
@@ -13,7 +15,8 @@ import {
   warmStart,
   warmStartText,
 } from "../training/policyMetrics";
-import { compact, num, shortDate } from "./format";
+import { areaErrorText, jerkText, num, shortDate, xErrorText, yErrorText } from "./format";
+import { FRAMING_HELP, JERK_HELP, RETURN_HELP, exportHelp } from "./metricHelp";
 import { useBlocked } from "../auth/useAuth";
 
 export function PolicyRow({
@@ -21,6 +24,7 @@ export function PolicyRow({
   selected,
   highlighted,
   busy,
+  expert,
   onSelect,
   onRollouts,
 }: {
@@ -29,6 +33,8 @@ export function PolicyRow({
   /** The policy a link pointed at (a job's "policy N"). */
   highlighted: boolean;
   busy: boolean;
+  /** The scripted expert's figure on the policy's task, for the return's scale. */
+  expert: ExpertFigure | undefined;
   onSelect: (policy: Policy, selected: boolean) => void;
   onRollouts: (policy: Policy) => void;
 }) {
@@ -89,15 +95,28 @@ export function PolicyRow({
       <td class="num" data-testid="policy-success" title={outcomesText(m)}>
         {success === null ? "—" : pct(success)}
       </td>
-      <td class="num nowrap" data-testid="policy-return">
+      <td class="num nowrap" data-testid="policy-return" title={expert ? `${RETURN_HELP} Here: ${expertText(expert)}.` : RETURN_HELP}>
         {ret === null ? "—" : `${num(ret, 2)} ± ${num(std, 2)}`}
+        {ret !== null && expert && (
+          <div class="muted small-text" data-testid="policy-return-expert">
+            expert {num(expert.meanReturn, 2)}
+          </div>
+        )}
       </td>
-      <td class="num">{num(metric(m, "mean_final_area_error"), 2)}</td>
-      <td class="num">{num(metric(m, "mean_final_x_error"), 2)}</td>
-      <td class="num">{num(metric(m, "mean_final_y_error"), 2)}</td>
-      <td class="num">{compact(metric(m, "mean_jerk"))}</td>
-      <td class="num" title="max |ONNX − SB3| action difference on the export check">
-        {parity === null ? "—" : parity.toExponential(1)}
+      <td class="num" title={FRAMING_HELP.area}>
+        {areaErrorText(metric(m, "mean_final_area_error"))}
+      </td>
+      <td class="num" title={FRAMING_HELP.x}>
+        {xErrorText(metric(m, "mean_final_x_error"))}
+      </td>
+      <td class="num" title={FRAMING_HELP.y}>
+        {yErrorText(metric(m, "mean_final_y_error"))}
+      </td>
+      <td class="num" title={JERK_HELP}>
+        {jerkText(metric(m, "mean_jerk"))}
+      </td>
+      <td class="num" data-testid="policy-export-check" title={exportHelp(parity)}>
+        {exportCheckText(m)}
       </td>
       <td class="nowrap">
         {shortDate(policy.created_at)}

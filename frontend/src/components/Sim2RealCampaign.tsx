@@ -26,7 +26,6 @@ export function Sim2RealCampaign({ robot, onFinished }: Props) {
   const [perStart, setPerStart] = useState(String(DEFAULT_RUNS_PER_START));
   const [random, setRandom] = useState(String(DEFAULT_RANDOM_RUNS));
   const [campaign, setCampaign] = useState<Campaign | null>(null);
-  const [none, setNone] = useState<string | null>(null);
   const [error, setError] = useState<string | null>(null);
   const [busy, setBusy] = useState(false);
   const blocked = useBlocked("admin");
@@ -35,30 +34,29 @@ export function Sim2RealCampaign({ robot, onFinished }: Props) {
   // The last status seen, to tell when a running campaign ends (its runs are in the report).
   const lastStatus = useRef<string | null>(null);
 
+  // The robot says whether it has run a campaign since the studio started (campaign_id):
+  // before its first there is nothing to ask for (the API would answer 404).
+  const hasCampaign = robot.campaign_id !== null || robot.campaign_running;
   const load = async () => {
+    if (!hasCampaign) return;
     try {
       const next = await getCampaign(robot.id);
       if (lastStatus.current === "running" && next.status !== "running") onFinished();
       lastStatus.current = next.status;
       setCampaign(next);
-      setNone(null);
     } catch (e) {
-      // 404: no campaign on this robot since the studio started. Not an error, a state.
-      if (e instanceof ApiError && e.status === 404) {
-        setCampaign(null);
-        setNone(e.message);
-      } else {
-        setError(`Could not load the campaign: ${errorMessage(e)}`);
-      }
+      // 404: the studio restarted since the robot's list was fetched. Not an error, a state.
+      if (e instanceof ApiError && e.status === 404) setCampaign(null);
+      else setError(`Could not load the campaign: ${errorMessage(e)}`);
     }
   };
 
   useEffect(() => {
     setCampaign(null);
-    setNone(null);
     setError(null);
-    void load();
   }, [robot.id]);
+  // A campaign started elsewhere (another tab, the API) shows up with the robot's next poll.
+  useEffect(() => void load(), [robot.id, robot.campaign_id]);
   // Also while the robot says one runs (a campaign started elsewhere shows up too).
   usePolling(load, POLL_MS, campaign?.status === "running" || robot.campaign_running);
 
@@ -75,7 +73,6 @@ export function Sim2RealCampaign({ robot, onFinished }: Props) {
       const started = await startCampaign(robot.id, { runs_per_start: runsPerStart, random_runs: randomRuns });
       lastStatus.current = started.status;
       setCampaign(started);
-      setNone(null);
     } catch (e) {
       setError(`Could not start the campaign: ${errorMessage(e)}`);
     } finally {
@@ -137,9 +134,9 @@ export function Sim2RealCampaign({ robot, onFinished }: Props) {
           {campaign.error && <div class="notice error">{campaign.error}</div>}
         </div>
       )}
-      {none && !campaign && (
+      {!campaign && !hasCampaign && (
         <p class="muted small-text" data-testid="campaign-none">
-          No campaign yet ({none}).
+          No campaign yet on {robot.name}: deploy a ready policy, then start one to fill the sim-to-real report.
         </p>
       )}
       {error && (

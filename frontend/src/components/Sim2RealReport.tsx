@@ -3,12 +3,24 @@ import { errorMessage } from "../api/client";
 import { getSim2RealReport, sim2RealMarkdownUrl } from "../api/robots";
 import type { Policy, Sim2RealReport as Report } from "../api/types";
 import { type ReportTable, errorTables, framedTable, randomText, reportIsEmpty, tableII } from "../robot/reportTables";
+import { SRCC_HELP } from "./metricHelp";
+
+/** A header cell; the technical one (SRCC) carries its plain explanation as a tooltip. */
+function HeaderCell({ text }: { text: string }) {
+  if (text !== "SRCC") return <th>{text}</th>;
+  return (
+    <th>
+      <abbr title={SRCC_HELP}>SRCC</abbr>
+    </th>
+  );
+}
 
 function Table({ table }: { table: ReportTable }) {
   return (
     <figure class="report-table" data-testid={table.id}>
       <figcaption>
         <strong>{table.title}</strong>
+        {table.paper && <span class="muted small-text"> (the paper's {table.paper})</span>}
         <span class="muted small-text"> {table.caption}</span>
       </figcaption>
       <div class="table-wrap">
@@ -25,7 +37,7 @@ function Table({ table }: { table: ReportTable }) {
             )}
             <tr>
               {table.header.map((h, i) => (
-                <th key={i}>{h}</th>
+                <HeaderCell key={i} text={h} />
               ))}
             </tr>
           </thead>
@@ -50,7 +62,7 @@ interface Props {
   reloadKey: number;
 }
 
-/** The paper's Tables II-V for one policy, from its runs on robots. */
+/** The sim-to-real report of one policy, from its runs on robots (the paper's Tables II-V). */
 export function Sim2RealReport({ policies, suggested, reloadKey }: Props) {
   const [picked, setPicked] = useState<number | null>(null);
   const policyId = picked ?? suggested ?? policies?.[0]?.id ?? null;
@@ -105,7 +117,11 @@ export function Sim2RealReport({ policies, suggested, reloadKey }: Props) {
         )}
         {loading && <span class="muted">loading…</span>}
       </div>
-      {policies && policies.length === 0 && <p class="muted">No policies yet: train one on the Train page.</p>}
+      {policies && policies.length === 0 && (
+        <p class="muted" data-testid="report-no-policies">
+          No policies yet: train one on the <a href="#/train">Train page</a>, then deploy it on a robot above.
+        </p>
+      )}
       {error && (
         <div class="notice error" role="alert" data-testid="report-error">
           {error}

@@ -1,4 +1,5 @@
-import type { Telemetry } from "../teleop/protocol";
+import { type Telemetry, TARGET } from "../teleop/protocol";
+import { pctText, xOffsetText, yOffsetText } from "./format";
 
 function fixed(value: number | undefined, digits: number): string {
   return value === undefined || !Number.isFinite(value) ? "—" : value.toFixed(digits);
@@ -7,12 +8,15 @@ function fixed(value: number | undefined, digits: number): string {
 export function TelemetryReadout({ telemetry }: { telemetry: Telemetry | null }) {
   const t = telemetry;
   const latency = t?.input.t != null ? performance.now() - t.input.t : null;
+  const seen = t?.framing.visible ? t.framing : null; // out of frame, x, y and area mean nothing
   const rows: [string, string, string][] = [
     ["telemetry-step", "step", t ? String(t.step) : "—"],
     ["telemetry-speed", "speed (m/s)", fixed(t?.speed_m_s, 2)],
-    ["telemetry-area", "area (%, target 10)", fixed(t?.framing.area, 2)],
-    ["telemetry-x", "x (target 60)", fixed(t?.framing.x, 1)],
-    ["telemetry-y", "y (target 40)", fixed(t?.framing.y, 1)],
+    // Where the subject is, as shares of the frame (format.ts): its size, and its centre's
+    // offset from the frame's centre across and up and down.
+    ["telemetry-area", `size (target ${TARGET.area}% of the frame)`, seen ? pctText(seen.area, 1) : "—"],
+    ["telemetry-x", "across (target: centred)", seen ? xOffsetText(seen.x) : "—"],
+    ["telemetry-y", "up/down (target: centred)", seen ? yOffsetText(seen.y) : "—"],
     ["telemetry-outcome", "outcome", t ? (t.outcome ?? "running") : "—"],
   ];
   return (

@@ -1,6 +1,17 @@
 import type { Algo, Dataset, Task } from "../api/types";
 import { useBlocked } from "../auth/useAuth";
-import { ALGOS, ALGO_LABELS, type SubmitMode, TASKS, type TrainForm as Form, needsDataset, presetLabel } from "../training/jobRequests";
+import {
+  ALGOS,
+  ALGO_LABELS,
+  type SubmitMode,
+  TASKS,
+  type TrainForm as Form,
+  minimumSteps,
+  needsDataset,
+  parseConfig,
+  presetLabel,
+  stepsProblem,
+} from "../training/jobRequests";
 
 export function TrainForm({
   form,
@@ -24,6 +35,11 @@ export function TrainForm({
   const blocked = useBlocked("operator");
   const off = busy || blocked !== null;
   const why = blocked ? `training ${blocked}` : undefined;
+  // The steps field is checked as it is typed, with the minimum the server would insist
+  // on (a 422), so that a budget too small to train is never sent; the presets ignore it.
+  const stepsError = stepsProblem(form);
+  const parsed = parseConfig(form.config);
+  const minimum = minimumSteps(form.algo, parsed.ok ? parsed.config : {});
   return (
     <form
       class="panel train-form"
@@ -85,16 +101,24 @@ export function TrainForm({
           steps
           <input
             data-testid="train-steps"
-            class="narrow"
+            class={`narrow ${stepsError ? "invalid" : ""}`}
             inputMode="numeric"
             value={form.steps}
+            aria-invalid={stepsError !== null}
+            aria-describedby={stepsError ? "train-steps-error" : undefined}
+            title={minimum.steps > 1 ? `at least ${minimum.steps.toLocaleString("en-US")} for ${ALGO_LABELS[form.algo]}` : minimum.rule}
             onInput={(e) => set("steps", e.currentTarget.value)}
           />
         </label>
-        <button type="submit" data-testid="train-submit" disabled={off} title={why}>
+        <button type="submit" data-testid="train-submit" disabled={off || stepsError !== null} title={why ?? stepsError ?? undefined}>
           Train ({form.steps.trim() || "?"} steps)
         </button>
       </div>
+      {stepsError && (
+        <p class="field-error" id="train-steps-error" data-testid="train-steps-error">
+          {stepsError}
+        </p>
+      )}
       <div class="row buttons">
         <button type="button" class="primary" data-testid="train-quick" disabled={off} title={why} onClick={() => onSubmit("quick")}>
           {presetLabel(form.algo, "quick")}

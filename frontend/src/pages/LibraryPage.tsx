@@ -1,4 +1,4 @@
-import { useEffect, useMemo, useState } from "preact/hooks";
+import { useEffect, useMemo, useRef, useState } from "preact/hooks";
 import { ApiError, listDemos } from "../api/client";
 import {
   bulkExclude,
@@ -30,30 +30,38 @@ import { BulkActions } from "../components/BulkActions";
 import { DemoDetailPanel } from "../components/DemoDetail";
 import { DemoFilters } from "../components/DemoFilters";
 import { DemoRow, type RowActions } from "../components/DemoRow";
+import { FRAMING_HELP, JERK_HELP } from "../components/metricHelp";
+import { datasetMadeMessage, leftOutOf } from "../library/datasetSelection";
 import { navigate } from "../router";
 
 /** Typing in a filter box waits this long before asking the server. */
 const DEBOUNCE_MS = 250;
 
-const COLUMNS = [
-  "",
-  "id",
-  "created",
-  "task",
-  "start",
-  "operator",
-  "tags",
-  "rating",
-  "success",
-  "length",
-  "duration",
-  "area err",
-  "x err",
-  "y err",
-  "jerk",
-  "path",
-  "excluded",
-  "",
+/**
+ * The table's columns after the select box: the heading, what a technical one means, and
+ * whether it is secondary: hidden while a demo's detail is open (its panel shows them for
+ * that demo). The excluded box stands with the other curation fields (tags, rating), and
+ * the actions column keeps to the table's right edge (sticky) when the table scrolls
+ * sideways: with the detail panel beside the table, both stay in view.
+ */
+const COLUMNS: readonly { label: string; help?: string; secondary?: boolean; sticky?: boolean }[] = [
+  { label: "id" },
+  { label: "created", secondary: true },
+  { label: "task" },
+  { label: "start" },
+  { label: "operator", secondary: true },
+  { label: "tags" },
+  { label: "rating" },
+  { label: "excluded", help: "Excluded demos stay out of every dataset made from now on" },
+  { label: "success" },
+  { label: "length", secondary: true },
+  { label: "duration", secondary: true },
+  { label: "area error", help: FRAMING_HELP.area },
+  { label: "x off-centre", help: FRAMING_HELP.x },
+  { label: "y off-centre", help: FRAMING_HELP.y },
+  { label: "jerk", help: JERK_HELP },
+  { label: "path", secondary: true },
+  { label: "", sticky: true },
 ];
 
 function message(error: unknown): string {
@@ -162,6 +170,11 @@ export function LibraryPage() {
   };
 
   const items: Demo[] = list?.items ?? [];
+  // Every demo shown so far, as last shown: a selection spans pages, and the bulk bar says
+  // before a dataset is made which selected demos it will leave out (the server decides).
+  const seen = useRef(new Map<number, Demo>());
+  for (const demo of items) seen.current.set(demo.id, demo);
+  const leftOut = leftOutOf(selected, seen.current);
   const allSelected = items.length > 0 && items.every((d) => selected.has(d.id));
   const total = list?.total ?? null;
   const from = total ? page.offset + 1 : 0;
@@ -172,6 +185,7 @@ export function LibraryPage() {
       <DemoFilters filters={filters} sort={sort} page={page} onFilters={changeFilters} onSort={setSort} onPage={setPage} />
       <BulkActions
         selected={selected.size}
+        leftOut={leftOut}
         total={total}
         busy={busy}
         handlers={{
@@ -190,11 +204,10 @@ export function LibraryPage() {
           makeDataset: (name) =>
             void act(async () => {
               setDatasetStatus(null);
-              const body = ids.length > 0 ? { name, demo_ids: ids } : { name, filter: buildDemoFilter(filters) };
-              const dataset = await createDataset(body);
-              setDatasetStatus(
-                `Dataset ${dataset.id} "${dataset.name}" version ${dataset.version} (version id ${dataset.version_id}): ${dataset.demo_count} demos`,
-              );
+              // leave_out: excluded, interrupted and trashed demos stay out, and the answer says which.
+              const selection = ids.length > 0 ? { demo_ids: ids } : { filter: buildDemoFilter(filters) };
+              const dataset = await createDataset({ name, ...selection, leave_out: true });
+              setDatasetStatus(datasetMadeMessage(dataset, ids.length > 0 ? "selected" : "matching the filter"));
             }),
         }}
       />
@@ -258,7 +271,7 @@ export function LibraryPage() {
       </div>
       <div class={`library-body ${detailId !== null ? "with-detail" : ""}`}>
         <div class="table-wrap">
-          <table class="demos">
+          <table class={`demos ${detailId !== null ? "compact" : ""}`} data-testid="demo-table">
             <thead>
               <tr>
                 <th>
@@ -277,8 +290,10 @@ export function LibraryPage() {
                     }}
                   />
                 </th>
-                {COLUMNS.slice(1).map((c, i) => (
-                  <th key={i}>{c}</th>
+                {COLUMNS.map((c, i) => (
+                  <th key={i} class={c.secondary ? "col-secondary" : c.sticky ? "row-actions-cell" : undefined}>
+                    {c.help ? <abbr title={c.help}>{c.label}</abbr> : c.label}
+                  </th>
                 ))}
               </tr>
             </thead>
@@ -296,7 +311,12 @@ export function LibraryPage() {
                   ? "No demos match these filters."
                   : page.offset > 0
                     ? "No demos on this page."
-                    : "The library is empty: record a take on the Capture page, or run `dolly demos seed`."}
+                    : (
+                      <>
+                        The library is empty: record a few takes on the <a href="#/capture">Capture page</a> (or run{" "}
+                        <code>dolly demos seed</code> for scripted ones).
+                      </>
+                    )}
             </div>
           )}
         </div>

@@ -4,6 +4,8 @@ import { listPolicies, showRollouts } from "../api/training";
 import type { Algo, Policy, PolicyList, Task } from "../api/types";
 import { PolicyComparison } from "../components/PolicyComparison";
 import { PolicyRow } from "../components/PolicyRow";
+import { FRAMING_HELP, JERK_HELP, RETURN_HELP, exportHelp } from "../components/metricHelp";
+import { useExpertFigures } from "../training/useExpertFigures";
 import { rememberRollouts } from "../components/shownRollouts";
 import { ALGOS, ALGO_LABELS, TASKS } from "../training/jobRequests";
 import { navigate, routeQuery } from "../router";
@@ -12,26 +14,27 @@ import { navigate, routeQuery } from "../router";
 const ROLLOUT_STARTS = ["left", "centre", "right"];
 const LIMIT = 500;
 
-const COLUMNS = [
-  "",
-  "id",
-  "algo",
-  "task",
-  "seed",
-  "steps",
-  "dataset",
-  "ready",
-  "framed",
-  "completed",
-  "return ± std",
-  "area err",
-  "x err",
-  "y err",
-  "jerk",
-  "ONNX parity",
-  "created",
-  "downloads",
-  "",
+/** The table's columns: their headings, and for the technical ones what they mean. */
+const COLUMNS: readonly { label: string; help?: string }[] = [
+  { label: "" },
+  { label: "id" },
+  { label: "algo" },
+  { label: "task" },
+  { label: "seed" },
+  { label: "steps" },
+  { label: "dataset" },
+  { label: "ready" },
+  { label: "framed", help: "Evaluation shots completed with the subject centred at the end" },
+  { label: "completed", help: "Evaluation shots that reached the target size, centred or not" },
+  { label: "return ± std", help: RETURN_HELP },
+  { label: "area error", help: FRAMING_HELP.area },
+  { label: "x off-centre", help: FRAMING_HELP.x },
+  { label: "y off-centre", help: FRAMING_HELP.y },
+  { label: "jerk", help: JERK_HELP },
+  { label: "export", help: exportHelp(null) },
+  { label: "created" },
+  { label: "downloads" },
+  { label: "" },
 ];
 
 function message(error: unknown): string {
@@ -57,6 +60,7 @@ export function PoliciesPage() {
   const [busy, setBusy] = useState<number | null>(null);
   const [actionError, setActionError] = useState<string | null>(null);
   const [linked, setLinked] = useState<number | null>(linkedPolicy);
+  const experts = useExpertFigures();
 
   useEffect(() => {
     const onHash = () => setLinked(linkedPolicy());
@@ -193,7 +197,7 @@ export function PoliciesPage() {
         </div>
       )}
       {/* Live: ticking another policy while comparing adds its column. */}
-      {comparing && selection.length > 0 && <PolicyComparison policies={selection} onClose={() => setComparing(false)} />}
+      {comparing && selection.length > 0 && <PolicyComparison policies={selection} experts={experts} onClose={() => setComparing(false)} />}
       <div class="list-header">
         <span data-testid="policy-total">{list === null ? "—" : `${list.total} polic${list.total === 1 ? "y" : "ies"}`}</span>
         {loading && <span class="muted"> · loading…</span>}
@@ -208,7 +212,7 @@ export function PoliciesPage() {
           <thead>
             <tr>
               {COLUMNS.map((c, i) => (
-                <th key={i}>{c}</th>
+                <th key={i}>{c.help ? <abbr title={c.help}>{c.label}</abbr> : c.label}</th>
               ))}
             </tr>
           </thead>
@@ -220,6 +224,7 @@ export function PoliciesPage() {
                 selected={selected.has(policy.id)}
                 highlighted={policy.id === linked}
                 busy={busy !== null}
+                expert={experts.get(policy.task)}
                 onSelect={select}
                 onRollouts={(p) => void rollouts(p)}
               />
@@ -228,7 +233,13 @@ export function PoliciesPage() {
         </table>
         {list && items.length === 0 && !loadError && (
           <div class="empty" data-testid="policies-empty">
-            {task || algo ? "No policies match these filters." : "No policies yet: train one on the Train page."}
+            {task || algo ? (
+              "No policies match these filters."
+            ) : (
+              <>
+                No policies yet: train one on the <a href="#/train">Train page</a> (pick a dataset, then one click).
+              </>
+            )}
           </div>
         )}
       </div>

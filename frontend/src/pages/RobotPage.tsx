@@ -15,6 +15,7 @@ import { Sim2RealReport } from "../components/Sim2RealReport";
 import { usePolling } from "../components/usePolling";
 import { withLiveStatus } from "../robot/robots";
 import { useRobotLive } from "../robot/useRobotLive";
+import { useExpertFigures } from "../training/useExpertFigures";
 
 const POLL_MS = 2000;
 /** The registry's newest policies (GET /api/policies answers at most 500). */
@@ -66,6 +67,7 @@ export function RobotPage() {
   usePolling(loadRobots, POLL_MS, true);
 
   const { live, state } = useRobotLive(selectedId);
+  const experts = useExpertFigures();
   const listed = robots?.find((r) => r.id === selectedId) ?? null;
   // The feed's status only while it is connected: a lost feed's last word goes stale.
   const liveStatus = state?.connection.kind === "connected" ? state.view.status : null;
@@ -209,7 +211,11 @@ export function RobotPage() {
               </div>
               <FramingErrorPlot series={live.series} />
             </div>
-            <LiveRunPanel connection={state.connection} view={state.view} />
+            <LiveRunPanel
+              connection={state.connection}
+              view={state.view}
+              expert={experts.get(policies?.find((p) => p.id === selected.deployed_policy_id)?.task ?? "")}
+            />
           </div>
         </div>
       )}

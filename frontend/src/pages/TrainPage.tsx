@@ -13,7 +13,23 @@ const POLL_MS = 2000;
 /** The table shows the newest jobs; older ones stay in the API. */
 const JOB_LIMIT = 100;
 
-const COLUMNS = ["id", "algo", "task", "dataset", "seed", "status", "progress", "ETA", "attempts", "worker", "policy", "error", ""];
+/** `secondary`: left out while a job's detail is open beside the table (the panel says them),
+ * so that the table fits and its Cancel buttons stay in view. */
+const COLUMNS: readonly { label: string; secondary?: boolean }[] = [
+  { label: "id" },
+  { label: "algo" },
+  { label: "task" },
+  { label: "dataset", secondary: true },
+  { label: "seed", secondary: true },
+  { label: "status" },
+  { label: "progress" },
+  { label: "ETA" },
+  { label: "attempts", secondary: true },
+  { label: "worker", secondary: true },
+  { label: "policy" },
+  { label: "error" },
+  { label: "" },
+];
 
 function message(error: unknown): string {
   return error instanceof Error ? error.message : String(error);
@@ -141,11 +157,13 @@ export function TrainPage() {
       </div>
       <div class={`library-body ${detail ? "with-detail wide-detail" : ""}`}>
         <div class="table-wrap">
-          <table class="demos jobs">
+          <table class={`demos jobs ${detail ? "compact" : ""}`}>
             <thead>
               <tr>
                 {COLUMNS.map((c, i) => (
-                  <th key={i}>{c}</th>
+                  <th key={i} class={c.secondary ? "col-secondary" : undefined}>
+                    {c.label}
+                  </th>
                 ))}
               </tr>
             </thead>
@@ -164,11 +182,21 @@ export function TrainPage() {
           </table>
           {jobs && items.length === 0 && !loadError && (
             <div class="empty" data-testid="jobs-empty">
-              No jobs yet: queue one above. A <code>dolly worker</code> process runs them.
+              {datasets && datasets.length === 0 ? (
+                <>
+                  No jobs yet, and no dataset to train on: make one in the <a href="#/library">Library</a> (tick the takes, then
+                  Make a dataset).
+                </>
+              ) : (
+                <>
+                  No jobs yet: pick a dataset above and press Train GAIL on this dataset (quick). A <code>dolly worker</code>{" "}
+                  process runs the jobs (<code>dolly up</code> starts one).
+                </>
+              )}
             </div>
           )}
         </div>
-        {detail && <JobDetail key={detail.id} job={detail} onClose={() => setDetailId(null)} />}
+        {detail && <JobDetail key={detail.id} job={detail} onClose={() => setDetailId(null)} onCancel={(j) => void cancel(j)} />}
       </div>
     </div>
   );

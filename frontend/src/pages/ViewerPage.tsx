@@ -2,7 +2,10 @@ import { useEffect, useState } from "preact/hooks";
 import { ApiError } from "../api/client";
 import { getViewer } from "../api/library";
 import type { ViewerInfo } from "../api/types";
+import { returnText } from "../components/format";
+import { RETURN_HELP } from "../components/metricHelp";
 import { shownRollouts } from "../components/shownRollouts";
+import { useExpertFigures } from "../training/useExpertFigures";
 
 /** The viewer on the host this page came from: the studio reports its bind address
  * (127.0.0.1), which is another machine's loopback when the studio is opened remotely. */
@@ -20,6 +23,7 @@ export function ViewerPage() {
   const [info, setInfo] = useState<ViewerInfo | null>(null);
   const [error, setError] = useState<string | null>(null);
   const [reload, setReload] = useState(0);
+  const experts = useExpertFigures();
 
   useEffect(() => {
     const controller = new AbortController();
@@ -58,6 +62,7 @@ export function ViewerPage() {
   // Rollouts replace the drawn demos (and demos them), so with no demos drawn the
   // rollouts the Policies page last sent are what the view shows.
   const rollouts = info.demo_ids.length === 0 ? shownRollouts() : null;
+  const expert = rollouts ? experts.get(rollouts.policy.task) : undefined;
   return (
     <div class="viewer">
       {rollouts ? (
@@ -65,8 +70,9 @@ export function ViewerPage() {
           Rollouts of policy {rollouts.policy.id} ({rollouts.policy.algo}, {rollouts.policy.task}):{" "}
           {rollouts.rollouts.map((r, i) => (
             <span key={i} class="rollout">
-              #{i + 1} {startName(rollouts.starts[i], r.start)} <span class={`outcome-${r.outcome}`}>{r.outcome.replace(/_/g, " ")}</span>, return{" "}
-              {r.episode_return.toFixed(2)}, {r.length} steps{i < rollouts.rollouts.length - 1 ? " · " : ""}
+              #{i + 1} {startName(rollouts.starts[i], r.start)} <span class={`outcome-${r.outcome}`}>{r.outcome.replace(/_/g, " ")}</span>,{" "}
+              <abbr title={RETURN_HELP}>return</abbr> {returnText(r.episode_return, expert?.meanReturn, 2)}, {r.length} steps
+              {i < rollouts.rollouts.length - 1 ? " · " : ""}
             </span>
           ))}
         </div>

@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { ErrorSeries, MAX_POINTS, errorRange, framingError, latestError, stepRange } from "./framingErrors";
+import { ErrorSeries, MAX_POINTS, errorPct, errorRange, errorWords, framingError, latestError, stepRange } from "./framingErrors";
 import type { LiveSample, LiveStep } from "./liveMessages";
 import { SAMPLE } from "./liveFixtures";
 
@@ -73,5 +73,17 @@ describe("errorRange / stepRange", () => {
     expect(stepRange([points, [{ step: 12, visible: true, x: 0, y: 0, area: 0 }]])).toEqual([3, 12]);
     expect(stepRange([[]])).toEqual([0, 1]);
     expect(stepRange([[points[0]!]])).toEqual([3, 4]);
+  });
+});
+
+describe("errorWords", () => {
+  it("reads an error as a share of the frame, in words that say which way", () => {
+    expect(errorPct("x", 12)).toBeCloseTo(10); // 12 of the frame's 120 units of width
+    expect(errorWords("x", 4)).toBe("right 3.3%");
+    expect(errorWords("x", -6)).toBe("left 5.0%");
+    expect(errorWords("y", 4)).toBe("below 5.0%"); // y runs down: 4 of 80 units below centre
+    expect(errorWords("y", -8)).toBe("above 10.0%");
+    expect(errorWords("area", -2)).toBe("too small 2.0%");
+    expect(errorWords("area", 0.01)).toBe("on target");
   });
 });

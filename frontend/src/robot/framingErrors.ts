@@ -1,6 +1,7 @@
 // The live framing-error plots' data: for each step of a run, how far the subject is from
 // where the shot wants it, on the robot and on its sim twin. Errors are signed (value -
 // target), in the frame's units (120 x 80) for x and y and percent points for the area.
+import { heightPct, pctText, widthPct } from "../components/format";
 import { TARGET } from "../teleop/protocol";
 import type { LiveSample, LiveStep } from "./liveMessages";
 
@@ -93,6 +94,31 @@ export function stepRange(series: readonly (readonly ErrorPoint[])[]): [number, 
   }
   if (!Number.isFinite(lo)) return [0, 1];
   return [lo, Math.max(hi, lo + 1)];
+}
+
+/**
+ * An error as the page shows it, a percentage of the frame: x of its width, y of its
+ * height, area already in percent points; signed so that positive means right, above (y
+ * runs down the frame) and too big, the way a plot with "up" for those reads.
+ */
+export function errorPct(key: ErrorKey, error: number): number {
+  if (key === "x") return widthPct(error);
+  if (key === "y") return -heightPct(error);
+  return error;
+}
+
+/** The words for a positive and a negative `errorPct` of each key. */
+export const ERROR_WORDS: Record<ErrorKey, { up: string; down: string }> = {
+  x: { up: "right", down: "left" },
+  y: { up: "above", down: "below" },
+  area: { up: "too big", down: "too small" },
+};
+
+/** "right 3.3%", "below 5.0%", "too small 2.0%", "on target": an error in words. */
+export function errorWords(key: ErrorKey, error: number): string {
+  const value = errorPct(key, error);
+  const text = pctText(Math.abs(value), 1);
+  return text === pctText(0, 1) ? "on target" : `${value > 0 ? ERROR_WORDS[key].up : ERROR_WORDS[key].down} ${text}`;
 }
 
 /** The latest visible error of a series, for the legend; null when none. */

@@ -41,6 +41,13 @@ describe("tableII", () => {
     expect(table.rows[1]).toEqual(["Centre (P3)", "3", "2 / 3", "41.23", "38.50", "9.80", "9.10", "0.91", "60.20", "58.77", "0.50", "40.00", "41.20", MISSING]);
     expect(table.rows[0]?.slice(0, 4)).toEqual(["Left (P1)", "0", MISSING, MISSING]);
   });
+
+  it("explains SRCC as the Pearson correlation that app/sim2real.py computes", () => {
+    const table = tableII(REPORT);
+    expect(table.paper).toBe("Table II");
+    expect(table.caption).toContain("the correlation (Pearson's)");
+    expect(table.caption).not.toContain("Spearman");
+  });
 });
 
 describe("errorTables", () => {
@@ -48,10 +55,11 @@ describe("errorTables", () => {
     const tables = errorTables(REPORT);
     expect(tables.map((t) => t.id)).toEqual(["table-iii", "table-iv", "table-v"]);
     expect(tables.map((t) => t.title)).toEqual([
-      "Table III: object area error (target 10)",
-      "Table IV: x position error (target 60)",
-      "Table V: y position error (target 40)",
+      "Final object area error (target 10)",
+      "Final x position error (target 60)",
+      "Final y position error (target 40)",
     ]);
+    expect(tables.map((t) => t.paper)).toEqual(["Table III", "Table IV", "Table V"]);
     expect(tables[0]?.rows[1]).toEqual(["Centre (P3)", "3", "0.90 (9.0%)", "0.20 (2.0%)"]);
     expect(tables[0]?.rows[0]).toEqual(["Left (P1)", "0", MISSING, MISSING]);
   });
@@ -85,6 +93,7 @@ describe("framedTable", () => {
       ["Random", "2", "0 / 2 (0.0%)", "1 / 2 (50.0%)", "1 / 2"],
     ]);
     expect(table.caption).toContain("within 12 of x 60 and 8 of y 40");
+    expect(table.caption).toContain("10% of the frame's width and height");
     expect(framedCell(count(0, 0))).toBe(MISSING); // no runs: not 0%
   });
 });

@@ -1,7 +1,9 @@
 // The sim-to-real report (GET /api/policies/{id}/sim2real, app/sim2real.py) as the paper's
-// Tables II-V, cell by cell. The text is the server's Markdown's (`to_markdown`), so the
-// page and the downloaded tables read the same.
+// Tables II-V, cell by cell. The cells are the server's Markdown's (`to_markdown`), so the
+// page and the downloaded tables hold the same numbers; the page's titles and captions say
+// in plain words what each table shows, the paper's table number beside them.
 import type { ErrorCell, FramedCount, Sim2RealReport, SuccessRate } from "../api/types";
+import { heightPct, widthPct } from "../components/format";
 
 /** A cell without a value: no run from that start, or an undefined SRCC. */
 export const MISSING = "n/a";
@@ -19,6 +21,8 @@ export interface ReportTable {
   /** For data-testid: "table-ii", "table-iii", … */
   id: string;
   title: string;
+  /** The paper's name for it ("Table II"), shown beside the plain title. */
+  paper?: string;
   caption: string;
   /** An optional upper header row grouping the columns (Table II: reward, area, x, y). */
   groups?: HeaderGroup[];
@@ -47,11 +51,13 @@ export function tableII(report: Sim2RealReport): ReportTable {
   for (let i = 0; i < METRICS.length; i++) header.push("sim", "real", "SRCC");
   return {
     id: "table-ii",
-    title: "Table II: sim vs real per start",
+    title: "Sim twin vs robot, per start",
+    paper: "Table II",
     caption:
-      "Means over the runs of each start: cumulative reward, final object area (percent of the frame) and position " +
-      "(frame units, 120 x 80); SRCC is the Pearson correlation of the sim and real per-step series of the same run, " +
-      "averaged over the runs.",
+      "Means over the runs from each start: the reward added up over the run, the subject's final size (percent of " +
+      "the frame) and its final position (frame units: the frame is 120 wide and 80 high, its centre at x 60, y 40). " +
+      "SRCC, the correlation (Pearson's) of the run's sim and real step-by-step values: 1 when they rise and fall " +
+      "together, 0 when unrelated.",
     groups: [
       { label: "", span: 3 },
       { label: "Reward", span: 2 },
@@ -76,8 +82,9 @@ export function errorTables(report: Sim2RealReport): ReportTable[] {
     const title = (METRIC_TITLES[table.metric] ?? table.metric).toLowerCase();
     return {
       id: `table-${number.toLowerCase()}`,
-      title: `Table ${number}: ${title} error (target ${table.target})`,
-      caption: "Mean |final - target| over the runs, with the error relative to the target.",
+      title: `Final ${title} error (target ${table.target})`,
+      paper: `Table ${number}`,
+      caption: "How far the final value ended from the target, |final - target|, averaged over the runs; in brackets, as a percent of the target.",
       header: ["Start", "Runs", "Real", "Sim"],
       rows: table.rows.map((row) => [startLabel(row.start, row.position), String(row.runs), errorCell(row.real), errorCell(row.sim)]),
     };
@@ -93,6 +100,13 @@ export function framedCell(count: FramedCount): string {
 
 const completedCell = (successes: number, runs: number) => (runs === 0 ? MISSING : `${successes} / ${runs}`);
 
+/** "10% of the frame's width and height" (12 of 120, 8 of 80), or each share when they differ. */
+function toleranceText(report: Sim2RealReport): string {
+  const x = Math.round(widthPct(report.framed_x_tolerance));
+  const y = Math.round(heightPct(report.framed_y_tolerance));
+  return x === y ? `${x}% of the frame's width and height` : `${x}% of the frame's width, ${y}% of its height`;
+}
+
 /** The framed shots, per canonical start and over the random starts: the report's headline. */
 export function framedTable(report: Sim2RealReport): ReportTable {
   const target = (metric: string) => report.errors.find((t) => t.metric === metric)?.target;
@@ -103,7 +117,8 @@ export function framedTable(report: Sim2RealReport): ReportTable {
     title: "Framed shots",
     caption:
       `Runs that completed the shot with the subject's centre within ${report.framed_x_tolerance} of x ${target("x") ?? 60} ` +
-      `and ${report.framed_y_tolerance} of y ${target("y") ?? 40} (frame units) at the last step it was seen; sim: each ` +
+      `and ${report.framed_y_tolerance} of y ${target("y") ?? 40} (frame units: ${toleranceText(report)}) at the last step ` +
+      "it was seen; sim: each " +
       "run's sim twin. Completed: the runs that completed the shot, framed or not.",
     header: ["Start", "Runs", "Framed real", "Framed sim", "Completed real"],
     rows: rows.map((r) => [r.label, String(r.runs), framedCell(r.framed.real), framedCell(r.framed.sim), completedCell(r.successes, r.runs)]),

@@ -236,6 +236,10 @@ export class TeleopClient {
         break;
       case "telemetry": {
         const now = performance.now();
+        // A new take starts at its start position: the plot shows that take alone, not the
+        // end of the last one (nor the wait before it). A take resuming from a pause goes on.
+        const before = this.state.telemetry?.recording.state;
+        if (message.recording.state === "recording" && before !== "recording" && before !== "paused") this.history.length = 0;
         const { x, y, area, visible } = message.framing;
         this.history.push({ at: now, x, y, area, visible });
         while (this.history.length > 0 && (this.history[0]?.at ?? now) < now - HISTORY_MS) this.history.shift();

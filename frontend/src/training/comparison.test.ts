@@ -1,7 +1,20 @@
 import { describe, expect, it } from "vitest";
-import type { Policy } from "../api/types";
-import { bestIndices, comparisonRows } from "./comparison";
-import { framedText, metric, notReadyText, onnxParity, outcomesText, selection, selectionText, warmStart, warmStartText } from "./policyMetrics";
+import type { Job, Policy } from "../api/types";
+import { bestIndices, comparisonRows, comparisonTitle } from "./comparison";
+import { expertFigures } from "./expert";
+import {
+  exportCheckText,
+  exportMatches,
+  framedText,
+  metric,
+  notReadyText,
+  onnxParity,
+  outcomesText,
+  selection,
+  selectionText,
+  warmStart,
+  warmStartText,
+} from "./policyMetrics";
 
 function policy(id: number, overall: Record<string, unknown> | null, byStart: Record<string, unknown> = {}, extra = {}): Policy {
   return {
@@ -73,8 +86,35 @@ describe("comparisonRows", () => {
     expect([...rows["mean_return"]!.best]).toEqual([3]);
     expect([...rows["mean_final_area_error"]!.best]).toEqual([1]);
     expect([...rows["mean_jerk"]!.best]).toEqual([0]);
-    expect([...rows["onnx_parity"]!.best]).toEqual([0]);
+    expect(rows["onnx_parity"]!.cells).toEqual(["matches", "matches", "—", "—"]);
+    expect([...rows["onnx_parity"]!.best]).toEqual([]); // passed or not: no better among those that pass
     expect([...rows["std_return"]!.best]).toEqual([]); // spread has no better direction
+  });
+
+  it("reads framing as shares of the frame and jerk in thousands", () => {
+    const framing = policy(5, { mean_final_x_error: 6, mean_final_y_error: 6, mean_final_area_error: 0.5, mean_jerk: 19_900 });
+    const cells = Object.fromEntries(comparisonRows([framing]).map((r) => [r.id, r.cells[0]]));
+    expect(cells["mean_final_x_error"]).toBe("5.0%"); // 6 of the 120 units of the width
+    expect(cells["mean_final_y_error"]).toBe("7.5%"); // 6 of the 80 units of the height
+    expect(cells["mean_final_area_error"]).toBe("0.5%");
+    expect(cells["mean_jerk"]).toBe("19.9k");
+    expect(comparisonRows([framing]).every((r) => !r.cells[0]!.includes("e+"))).toBe(true);
+  });
+
+  it("sets the scripted expert's return under the mean return when there is one", () => {
+    const experts = expertFigures([expertJob(7, "base", 14.63)]);
+    const withExpert = comparisonRows([a, b], undefined, experts);
+    const ids = withExpert.map((r) => r.id);
+    expect(ids.indexOf("expert.mean_return")).toBe(ids.indexOf("mean_return") + 1);
+    const row = withExpert.find((r) => r.id === "expert.mean_return")!;
+    expect(row.cells).toEqual(["14.63", "14.63"]);
+    expect([...row.best]).toEqual([]);
+    expect(comparisonRows([a, b]).some((r) => r.id === "expert.mean_return")).toBe(false); // no figure, no row
+  });
+
+  it("is titled for what it holds: never 'Comparison of 1 policies'", () => {
+    expect(comparisonTitle([a])).toBe("Policy 1 (tick more policies to compare)");
+    expect(comparisonTitle([a, b])).toBe("Comparison of 2 policies");
   });
 
   it("compares per start group: left, centre, right, random", () => {
@@ -88,7 +128,55 @@ describe("comparisonRows", () => {
   });
 });
 
+/** A finished eval job of the scripted expert, as worker/jobs.py's `run_eval` leaves one. */
+function expertJob(id: number, task: string, meanReturn: number, overrides: Partial<Job> = {}): Job {
+  return {
+    id,
+    kind: "eval",
+    status: "succeeded",
+    progress: 1,
+    timesteps_done: 0,
+    config: { task, expert: true, operator: "steady", eval: { episodes: 100 } },
+    created_at: "2026-12-12T10:00:00Z",
+    started_at: null,
+    finished_at: null,
+    heartbeat_at: null,
+    worker_id: null,
+    attempts: 1,
+    cancel_requested: false,
+    error: null,
+    artifacts: { metrics: { overall: { mean_return: meanReturn, std_return: 0.4 } } },
+    policy_id: null,
+    ...overrides,
+  };
+}
+
+describe("expertFigures", () => {
+  it("takes the newest finished expert evaluation of each task, and nothing else", () => {
+    const figures = expertFigures([
+      expertJob(3, "base", 14.1),
+      expertJob(9, "base", 14.6),
+      expertJob(11, "base", 99, { status: "failed" }),
+      expertJob(12, "full", 13.2, { config: { task: "full", policy_id: 4 } }), // a policy's evaluation
+      expertJob(5, "full", 12.9),
+    ]);
+    expect(figures.get("base")).toMatchObject({ meanReturn: 14.6, jobId: 9, operator: "steady" });
+    expect(figures.get("full")).toMatchObject({ meanReturn: 12.9, jobId: 5 });
+    expect(expertFigures([expertJob(1, "base", Number.NaN)]).size).toBe(0);
+  });
+});
+
 describe("policyMetrics", () => {
+  it("passes the export check as the worker does: within 1e-5 of SB3, or of the exact network", () => {
+    expect(exportMatches({ onnx_parity_max_abs_error: 6e-8 })).toBe(true);
+    expect(exportCheckText({ onnx_parity_max_abs_error: 6e-8 })).toBe("matches");
+    // float32 rounding parts ONNX from SB3, but ONNX is as close to the exact network as SB3 is.
+    const rounding = { onnx_parity_max_abs_error: 3e-5, onnx_parity: { onnx_vs_sb3: 3e-5, onnx_vs_exact: 2e-6, sb3_vs_exact: 3e-5 } };
+    expect(exportMatches(rounding)).toBe(true);
+    expect(exportCheckText({ onnx_parity_max_abs_error: 0.2 })).toBe("differs");
+    expect(exportCheckText({})).toBe("—");
+  });
+
   it("reads numbers only, null for anything else", () => {
     const p = policy(1, { success_rate: "high", mean_return: 3, outcomes: { success: 3, timeout: 9 } });
     expect(metric(p.metrics, "success_rate")).toBeNull();

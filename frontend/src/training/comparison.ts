@@ -1,8 +1,10 @@
 // The side-by-side comparison of policies: one row per metric, one column per policy,
 // the best value of each row marked.
-import { compact, num } from "../components/format";
+import { areaErrorText, jerkText, num, pctText, widthPct, xErrorText, yErrorText } from "../components/format";
+import { FRAMING_HELP, JERK_HELP, RETURN_HELP, exportHelp } from "../components/metricHelp";
 import type { Policy } from "../api/types";
-import { START_GROUPS, type StartGroup, metric, onnxParity, pct, summary, warmStart } from "./policyMetrics";
+import type { ExpertFigure } from "./expert";
+import { START_GROUPS, type StartGroup, exportMatches, metric, pct, summary, warmStart } from "./policyMetrics";
 
 /** Which way is better; null: a row with no "best" (spread, episode length). */
 export type Better = "higher" | "lower" | null;
@@ -17,6 +19,8 @@ export interface ComparisonRowSpec {
   missing?: (policy: Policy) => string;
   /** Rows of one start group are set apart under the group's heading. */
   group?: StartGroup;
+  /** What the row's figure means, in plain words (the row heading's tooltip). */
+  help?: string;
 }
 
 export interface ComparisonRow extends ComparisonRowSpec {
@@ -64,27 +68,64 @@ const OVERALL_ROWS: ComparisonRowSpec[] = [
     missing: notMeasured(),
   },
   { id: "success_rate", label: "completed", better: "higher", read: (p) => metric(p.metrics, "success_rate"), format: pct },
-  { id: "mean_return", label: "mean return", better: "higher", read: (p) => metric(p.metrics, "mean_return"), format: fixed },
+  {
+    id: "mean_return",
+    label: "mean return",
+    better: "higher",
+    read: (p) => metric(p.metrics, "mean_return"),
+    format: fixed,
+    help: RETURN_HELP,
+  },
   { id: "std_return", label: "return std", better: null, read: (p) => metric(p.metrics, "std_return"), format: fixed },
   {
     id: "mean_final_area_error",
     label: "final area error",
     better: "lower",
     read: (p) => metric(p.metrics, "mean_final_area_error"),
-    format: fixed,
+    format: (v) => areaErrorText(v),
+    help: FRAMING_HELP.area,
   },
-  { id: "mean_final_x_error", label: "final x error", better: "lower", read: (p) => metric(p.metrics, "mean_final_x_error"), format: fixed },
-  { id: "mean_final_y_error", label: "final y error", better: "lower", read: (p) => metric(p.metrics, "mean_final_y_error"), format: fixed },
+  {
+    id: "mean_final_x_error",
+    label: "final x off-centre",
+    better: "lower",
+    read: (p) => metric(p.metrics, "mean_final_x_error"),
+    format: (v) => xErrorText(v),
+    help: FRAMING_HELP.x,
+  },
+  {
+    id: "mean_final_y_error",
+    label: "final y off-centre",
+    better: "lower",
+    read: (p) => metric(p.metrics, "mean_final_y_error"),
+    format: (v) => yErrorText(v),
+    help: FRAMING_HELP.y,
+  },
   {
     id: "mean_final_second_framing_error",
-    label: "last second's framing error",
+    label: "off-centre over the last second",
     better: "lower",
     read: (p) => metric(p.metrics, "mean_final_second_framing_error"),
-    format: fixed,
+    // A distance in frame units, x and y together: read against the width (120 units).
+    format: (v) => pctText(widthPct(v), 1),
+    help:
+      "How far the subject's centre was from the frame's centre over the shot's last second, on average, in percent " +
+      "of the frame's width (a second with the subject out of frame counts as the farthest a seen subject can be).",
   },
-  { id: "mean_jerk", label: "jerk", better: "lower", read: (p) => metric(p.metrics, "mean_jerk"), format: compact },
+  { id: "mean_jerk", label: "jerk", better: "lower", read: (p) => metric(p.metrics, "mean_jerk"), format: jerkText, help: JERK_HELP },
   { id: "mean_length", label: "episode length", better: null, read: (p) => metric(p.metrics, "mean_length"), format: (v) => num(v, 0) },
-  { id: "onnx_parity", label: "ONNX parity", better: "lower", read: (p) => onnxParity(p.metrics), format: (v) => v.toExponential(1) },
+  {
+    id: "onnx_parity",
+    label: "export check",
+    // Passed or not: a smaller difference below the tolerance is no better a policy.
+    better: null,
+    read: (p) => {
+      const matches = exportMatches(p.metrics);
+      return matches === null ? null : Number(matches);
+    },
+    format: (v) => (v ? "matches" : "differs"),
+    help: exportHelp(null),
+  },
   // The ablation: what BC's warm start framed alone, before any GAIL step (no "best": it is not the policy's own figure).
   { id: "warm_start.framed_rate", label: "warm start alone: framed", better: null, read: (p) => warmStart(p.metrics)?.framedRate ?? null, format: pct },
 ];
@@ -119,10 +160,38 @@ const GROUP_ROWS: ComparisonRowSpec[] = START_GROUPS.flatMap((group): Comparison
 
 export const COMPARISON_ROWS: readonly ComparisonRowSpec[] = [...OVERALL_ROWS, ...GROUP_ROWS];
 
-export function comparisonRows(policies: readonly Policy[], specs: readonly ComparisonRowSpec[] = COMPARISON_ROWS): ComparisonRow[] {
-  return specs.map((spec) => {
+/**
+ * The scripted expert's return on each policy's task, right under the mean return: the
+ * scale a return is read against. A row only when some column has an expert figure.
+ */
+function expertRow(experts: ReadonlyMap<string, ExpertFigure>): ComparisonRowSpec {
+  return {
+    id: "expert.mean_return",
+    label: "expert's return (same task)",
+    better: null, // the yardstick, not a contender
+    read: (p) => experts.get(p.task)?.meanReturn ?? null,
+    format: fixed,
+    help: "The scripted expert's mean return on the policy's task, evaluated as the policies are: the scale for the return above.",
+  };
+}
+
+export function comparisonRows(
+  policies: readonly Policy[],
+  specs: readonly ComparisonRowSpec[] = COMPARISON_ROWS,
+  experts: ReadonlyMap<string, ExpertFigure> = new Map(),
+): ComparisonRow[] {
+  const withExpert = policies.some((p) => experts.has(p.task))
+    ? specs.flatMap((spec) => (spec.id === "mean_return" ? [spec, expertRow(experts)] : [spec]))
+    : specs;
+  return withExpert.map((spec) => {
     const values = policies.map((p) => spec.read(p));
     const cells = values.map((value, i) => (value !== null ? spec.format(value) : (spec.missing?.(policies[i]!) ?? DASH)));
     return { ...spec, values, cells, best: bestIndices(values, spec.better) };
   });
+}
+
+/** "Comparison of 3 policies"; one policy alone is not a comparison: its figures, and how to compare. */
+export function comparisonTitle(policies: readonly Pick<Policy, "id">[]): string {
+  const only = policies.length === 1 ? policies[0] : undefined;
+  return only ? `Policy ${only.id} (tick more policies to compare)` : `Comparison of ${policies.length} policies`;
 }

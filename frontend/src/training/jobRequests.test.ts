@@ -4,10 +4,12 @@ import {
   PAPER_SEEDS,
   type TrainForm,
   buildRequests,
+  minimumSteps,
   needsDataset,
   parseConfig,
   presetLabel,
   stepsLabel,
+  stepsProblem,
 } from "./jobRequests";
 
 const form = (patch: Partial<TrainForm>): TrainForm => ({ ...DEFAULT_TRAIN_FORM, datasetVersion: 7, ...patch });
@@ -75,6 +77,40 @@ describe("buildRequests: quick and custom", () => {
     expect(buildRequests(form({ steps: "nonsense" }), "quick").ok).toBe(true); // presets ignore the field
     expect(buildRequests(form({ seed: "-1" }), "custom").ok).toBe(false);
     expect(buildRequests(form({ config: "[1]" }), "custom").ok).toBe(false);
+  });
+});
+
+describe("the steps field: the smallest budget that trains, as the server says it", () => {
+  it("refuses 0, abc and budgets below the algorithm's minimum, saying the minimum", () => {
+    expect(stepsProblem(form({ steps: "0" }))).toBe("GAIL needs at least 2,048 steps: it trains in rounds of one PPO rollout (8 envs x 256 steps)");
+    expect(stepsProblem(form({ steps: "100" }))).toMatch(/^GAIL needs at least 2,048 steps/);
+    expect(stepsProblem(form({ steps: "abc" }))).toBe("steps must be a whole number: GAIL needs at least 2,048");
+    expect(stepsProblem(form({ steps: "1000", algo: "ppo" }))).toMatch(/^PPO needs at least 2,048 steps/);
+    expect(stepsProblem(form({ steps: "5000", algo: "td3" }))).toBe(
+      "TD3 needs at least 5,032 steps: it starts learning after 5,000 (td3.learning_starts), then every 32 (8 envs x 4 steps)",
+    );
+    expect(stepsProblem(form({ steps: "200000000" }))).toBe("steps must be at most 100,000,000");
+    const built = buildRequests(form({ steps: "1000" }), "custom");
+    expect(built.ok).toBe(false);
+    if (!built.ok) expect(built.error).toMatch(/at least 2,048 steps/);
+  });
+
+  it("accepts the minimum itself, and BC (which counts epochs) any whole number", () => {
+    expect(stepsProblem(form({ steps: "2,048" }))).toBeNull();
+    expect(stepsProblem(form({ steps: "5032", algo: "td3" }))).toBeNull();
+    expect(stepsProblem(form({ steps: "1", algo: "bc" }))).toBeNull();
+    expect(stepsProblem(form({ steps: "0", algo: "bc" }))).toMatch(/from 1 to/);
+    expect(requests(form({ steps: "2048" }), "custom")[0]?.total_timesteps).toBe(2048);
+  });
+
+  it("follows the extra config: the envs, PPO's rollout and TD3's warm-up", () => {
+    expect(minimumSteps("gail", { n_envs: 4, ppo: { n_steps: 128 } }).steps).toBe(512);
+    expect(minimumSteps("ppo", { n_envs: 64 }).steps).toBe(2048); // 32 steps each
+    expect(minimumSteps("ppo", { n_envs: 3 }).steps).toBe(2046); // 682 each: 2,048 does not divide
+    expect(minimumSteps("td3", { n_envs: 4, td3: { learning_starts: 500 } }).steps).toBe(516);
+    expect(minimumSteps("td3", { td3: { learning_starts: 0, train_freq: 1 } }).steps).toBe(8);
+    expect(stepsProblem(form({ steps: "512", config: '{"n_envs": 4, "ppo": {"n_steps": 128}}' }))).toBeNull();
+    expect(stepsProblem(form({ steps: "511", config: '{"n_envs": 4, "ppo": {"n_steps": 128}}' }))).toMatch(/at least 512 steps/);
   });
 });
 

@@ -45,11 +45,79 @@ export type Built = { ok: true; requests: JobRequest[] } | { ok: false; error: s
 const MAX_SEED = 2 ** 31 - 1;
 const MAX_STEPS = 100_000_000;
 
+/** A whole number the way people type one ("1_000_000", "50,000"), or null. */
+function wholeNumber(text: string): number | null {
+  const trimmed = text.trim().replace(/[_,\s]/g, "");
+  return /^\d+$/.test(trimmed) ? Number(trimmed) : null;
+}
+
 function integer(text: string, min: number, max: number): number | null {
-  const trimmed = text.trim().replace(/[_,\s]/g, ""); // "1_000_000", "50,000"
-  if (!/^\d+$/.test(trimmed)) return null;
-  const n = Number(trimmed);
-  return n >= min && n <= max ? n : null;
+  const n = wholeNumber(text);
+  return n !== null && n >= min && n <= max ? n : null;
+}
+
+// The server's defaults the minimum depends on (worker/config.py): TrainConfig.n_envs,
+// ROLLOUT_TRANSITIONS, TD3Config.learning_starts and train_freq.
+const DEFAULT_N_ENVS = 8;
+const ROLLOUT_TRANSITIONS = 2048;
+const TD3_LEARNING_STARTS = 5000;
+const TD3_TRAIN_FREQ = 4;
+
+/** The smallest budget an algorithm trains with, and why, in the server's words. */
+export interface StepsMinimum {
+  steps: number;
+  rule: string;
+}
+
+const count = (value: unknown): number | null => (typeof value === "number" && Number.isInteger(value) && value >= 0 ? value : null);
+const part = (config: Record<string, unknown>, name: string): Record<string, unknown> => {
+  const value = config[name];
+  return value !== null && typeof value === "object" && !Array.isArray(value) ? (value as Record<string, unknown>) : {};
+};
+const n = (value: number) => value.toLocaleString("en-US");
+
+/**
+ * TrainConfig.min_timesteps (worker/config.py), with the form's extra config: GAIL and PPO
+ * train in whole PPO rollouts (n_envs x ppo.n_steps, or 2,048 transitions shared by the
+ * envs); TD3 learns only after td3.learning_starts, then every td3.train_freq steps of
+ * every env; BC counts epochs, so any budget does. The server checks the same (422).
+ */
+export function minimumSteps(algo: Algo, config: Record<string, unknown> = {}): StepsMinimum {
+  const envs = count(config["n_envs"]) || DEFAULT_N_ENVS;
+  if (algo === "gail" || algo === "ppo") {
+    const perEnv = count(part(config, "ppo")["n_steps"]) || Math.max(1, Math.floor(ROLLOUT_TRANSITIONS / envs));
+    const steps = perEnv * envs;
+    const rollout = `${envs} envs x ${n(perEnv)} steps`;
+    const rule =
+      algo === "gail"
+        ? `GAIL needs at least ${n(steps)} steps: it trains in rounds of one PPO rollout (${rollout})`
+        : `PPO needs at least ${n(steps)} steps: it learns from whole rollouts (${rollout})`;
+    return { steps, rule };
+  }
+  if (algo === "td3") {
+    const td3 = part(config, "td3");
+    const starts = count(td3["learning_starts"]) ?? TD3_LEARNING_STARTS;
+    const trainFreq = count(td3["train_freq"]) || TD3_TRAIN_FREQ;
+    const steps = starts + trainFreq * envs;
+    const rule = `TD3 needs at least ${n(steps)} steps: it starts learning after ${n(starts)} (td3.learning_starts), then every ${n(trainFreq * envs)} (${envs} envs x ${trainFreq} steps)`;
+    return { steps, rule };
+  }
+  return { steps: 1, rule: "BC trains for bc.n_epochs epochs, whatever the steps" };
+}
+
+/** What is wrong with the steps field for the form's algorithm and config, or null. */
+export function stepsProblem(form: TrainForm): string | null {
+  const parsed = parseConfig(form.config);
+  const minimum = minimumSteps(form.algo, parsed.ok ? parsed.config : {});
+  const steps = wholeNumber(form.steps);
+  if (steps === null) {
+    return minimum.steps > 1
+      ? `steps must be a whole number: ${ALGO_LABELS[form.algo]} needs at least ${n(minimum.steps)}`
+      : `steps must be a whole number from 1 to ${n(MAX_STEPS)}`;
+  }
+  if (steps < minimum.steps) return minimum.steps > 1 ? minimum.rule : `steps must be a whole number from 1 to ${n(MAX_STEPS)}`;
+  if (steps > MAX_STEPS) return `steps must be at most ${n(MAX_STEPS)}`;
+  return null;
 }
 
 /** "" → {}; otherwise a JSON object, or the reason it is not one. */
@@ -83,8 +151,9 @@ export function buildRequests(form: TrainForm, mode: SubmitMode): Built {
   if (mode !== "paper" && seed === null) return { ok: false, error: `seed must be a whole number from 0 to ${MAX_SEED}` };
   let steps: number | null = null;
   if (mode === "custom") {
-    steps = integer(form.steps, 1, MAX_STEPS);
-    if (steps === null) return { ok: false, error: `steps must be a whole number from 1 to ${MAX_STEPS.toLocaleString("en-US")}` };
+    const problem = stepsProblem(form);
+    if (problem !== null) return { ok: false, error: problem };
+    steps = wholeNumber(form.steps);
   }
   const request = (s: number): JobRequest => ({
     kind: "train",

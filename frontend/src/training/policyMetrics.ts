@@ -47,6 +47,35 @@ export function onnxParity(metrics: Policy["metrics"]): number | null {
   return finite(metrics["onnx_parity_max_abs_error"]);
 }
 
+/**
+ * The largest action difference between the exported ONNX file and the trained policy that
+ * still counts as the same policy (worker/export.py, PARITY_TOLERANCE): actions run from -1
+ * to 1, so 1e-5 is far below anything a robot could act on.
+ */
+export const PARITY_TOLERANCE = 1e-5;
+
+/**
+ * Whether the ONNX file (what a robot runs) acts as the trained policy, as the worker's
+ * `parity_holds` decides: within the tolerance of SB3's actions, or, where float32 rounding
+ * alone parts those, within it of the exact network and no further from it than SB3 is.
+ * Null without an export check.
+ */
+export function exportMatches(metrics: Policy["metrics"]): boolean | null {
+  const error = onnxParity(metrics);
+  if (error === null) return null;
+  if (error <= PARITY_TOLERANCE) return true;
+  const report = record(metrics["onnx_parity"]);
+  const exact = finite(report?.["onnx_vs_exact"]);
+  const sb3 = finite(report?.["sb3_vs_exact"]);
+  return exact !== null && sb3 !== null && exact <= PARITY_TOLERANCE && exact <= sb3;
+}
+
+/** The export check in words: "matches" (a robot runs what was trained), "differs", or "—". */
+export function exportCheckText(metrics: Policy["metrics"]): string {
+  const matches = exportMatches(metrics);
+  return matches === null ? "—" : matches ? "matches" : "differs";
+}
+
 /** "timeout 12, success 4": the episodes' outcomes, most frequent first. */
 export function outcomesText(metrics: Policy["metrics"], group?: StartGroup): string {
   const outcomes = record(summary(metrics, group)?.["outcomes"]);
