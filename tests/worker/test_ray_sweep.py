@@ -98,7 +98,7 @@ def test_a_failing_trial_is_reported_and_the_sweep_goes_on(local_ray, tmp_path):
     report = run_paper_experiment(config, tmp_path, command="failing", ray=RaySweepConfig(address="local"))
     assert "Runs that did not finish: ppo seed 0 (failed)" in report.read_text()
     failed = report_of(tmp_path)["results"]["failed"]
-    assert failed[0]["error"].startswith("AssertionError: `batch_size` must be greater than 1")
+    assert failed[0]["error"].startswith("the job failed: `batch_size` must be greater than 1")  # one sentence
     assert [row["method"] for row in report_of(tmp_path)["table"]] == ["Expert (scripted, steady operator)"]
 
 
