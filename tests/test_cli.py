@@ -79,6 +79,17 @@ def test_bench_env_prints_every_figure_next_to_pendulum():
     assert all(row["steps_per_s"] > 0 and row["single_env_steps_per_s"] > 0 for row in report["batched"])
 
 
+def test_bench_realtime_counts_the_runs_the_watchdog_stopped_and_where_the_period_went():
+    result = dolly("bench", "realtime", "--runs", "2", "--load", "1", "--max-seconds", "1")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["runs"] == 2 and report["load_processes"] == 1 and report["control_hz"] == 30
+    assert sum(report["outcomes"].values()) == 2 and report["steps"] > 0
+    assert 0 <= report["watchdog_stops"] <= 2 and len(report["stopped_at_steps"]) == report["watchdog_stops"]
+    assert 0 < report["observation_ms"]["p50"] <= report["observation_ms"]["max"]
+    assert report["sent_kib_per_step"] > 0  # telemetry and frames, serialised as the agent sends them
+
+
 def test_tune_reward_reports_its_choice():
     result = dolly("tune-reward", "--episodes", "2", "--json")
     assert result.returncode == 0, result.stderr
