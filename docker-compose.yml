@@ -105,6 +105,8 @@ services:
   worker:
     <<: *dolly
     command: ["dolly", "worker"]
+    # Training yields the CPU to the studio and the twin (the default is 1024).
+    cpu_shares: 256
     environment:
       <<: *dolly-environment
     volumes:
@@ -141,6 +143,12 @@ services:
       - --state-dir
       - /agent
       - --register
+      # Its priority comes from `cpu_shares` below: the image's user may not raise a nice value.
+      - --nice
+      - "0"
+    # The control loop keeps time on busy cores (docs/robot.md, "A busy machine"): under
+    # contention the twin's container gets 16 times a worker's share of the CPU.
+    cpu_shares: 4096
     environment:
       DOLLY_DATABASE_URL: *database-url
     volumes:

@@ -146,6 +146,8 @@ def _sim_table(summary: dict[str, Any], results: Sequence[Any]) -> str:
 
 
 def _add_bench(commands: argparse._SubParsersAction) -> None:
+    from robot.priority import AGENT_NICE
+
     bench = commands.add_parser("bench", help="benchmarks that print their figures")
     targets = bench.add_subparsers(dest="target", required=True, metavar="TARGET")
     env = targets.add_parser("env", help="env steps/s per dynamics x sensor, and render frames/s")
@@ -196,7 +198,16 @@ def _add_bench(commands: argparse._SubParsersAction) -> None:
         "--policy", type=Path, help="a policy folder (policy.onnx, contract.json); default: a new one"
     )
     realtime.add_argument("--runs", type=_positive_int, default=20)
-    realtime.add_argument("--load", type=int, default=2, help="processes spinning on the cores meanwhile (0: none)")
+    realtime.add_argument(
+        "--load", type=int, default=12, help="processes spinning on the cores meanwhile (default 12; 0: none)"
+    )
+    realtime.add_argument(
+        "--nice",
+        type=_nice_list,
+        default=(0, AGENT_NICE),
+        help=f"the loop's priorities to compare, one set of runs each (default 0,{AGENT_NICE}: an ordinary "
+        "process, then as `dolly agent` runs)",
+    )
     realtime.add_argument(
         "--frame-hz", type=float, default=10.0, help="camera frames sent per second, as the studio asks"
     )
@@ -271,7 +282,12 @@ def _run_bench_realtime(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="dolly-bench-realtime-") as folder:
         policy = args.policy or _fresh_policy_folder(Path(folder))
         report = bench_realtime_runs(
-            policy, runs=args.runs, load=max(0, args.load), frame_hz=args.frame_hz, max_seconds=args.max_seconds
+            policy,
+            runs=args.runs,
+            load=max(0, args.load),
+            frame_hz=args.frame_hz,
+            max_seconds=args.max_seconds,
+            nice_levels=args.nice,
         )
     print(format_realtime_report(report) if args.table else json.dumps(report, indent=2))
     return 0
@@ -401,6 +417,8 @@ def _add_training(commands: argparse._SubParsersAction) -> None:
     train.add_argument("--json", action="store_true", help="print the job (and its result) as JSON")
     train.set_defaults(handler=_run_train)
 
+    from robot.priority import WORKER_NICE
+
     worker = commands.add_parser("worker", help="run queued jobs (training, evaluation, experiments)")
     worker.add_argument("--name", help="worker id (default host:pid)")
     worker.add_argument("--max-jobs", type=_positive_int)
@@ -408,6 +426,13 @@ def _add_training(commands: argparse._SubParsersAction) -> None:
         "--exit-when-idle",
         action="store_true",
         help="stop once no job is queued or running (a running job may come back)",
+    )
+    worker.add_argument(
+        "--nice",
+        type=int,
+        default=WORKER_NICE,
+        help=f"the worker's CPU priority, -20 (highest) to 19 (default {WORKER_NICE}: training yields the CPU "
+        "to the studio and the robot's control loop, and loses nothing on a quiet machine)",
     )
     worker.set_defaults(handler=_run_worker)
 
@@ -552,8 +577,12 @@ def _run_train(args: argparse.Namespace) -> int:
 
 def _run_worker(args: argparse.Namespace) -> int:
     from app.core.config import Settings
+    from robot.priority import set_nice
     from worker.runner import run_worker
 
+    not_set = set_nice(args.nice, "the worker")  # before torch starts its threads: they inherit it
+    if not_set:
+        print(f"dolly worker: {not_set}", file=sys.stderr)
     run_worker(Settings(), worker_id=args.name, max_jobs=args.max_jobs, exit_when_idle=args.exit_when_idle)
     return 0
 
@@ -786,6 +815,17 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _nice_list(text: str) -> tuple[int, ...]:
+    """Comma-separated nice values ("0,-10"), each -20 to 19."""
+    try:
+        values = tuple(int(part) for part in text.split(","))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected nice values separated by commas, got {text!r}") from error
+    if not all(-20 <= value <= 19 for value in values):
+        raise argparse.ArgumentTypeError(f"a nice value is between -20 and 19, got {text!r}")
+    return values
+
+
 def _int_list(text: str) -> tuple[int, ...]:
     """Comma-separated positive integers ("8,32,64")."""
     try:
@@ -807,6 +847,8 @@ def _float_list(text: str) -> tuple[float, ...]:
 
 
 def _add_agent(commands: argparse._SubParsersAction) -> None:
+    from robot.priority import AGENT_NICE
+
     agent = commands.add_parser(
         "agent",
         help="run the robot agent: connect to a studio, take deployed policies, run them",
@@ -832,8 +874,16 @@ def _add_agent(commands: argparse._SubParsersAction) -> None:
     agent.add_argument(
         "--deadline-ms",
         type=float,
-        default=100.0,
-        help="the watchdog stops the robot when a control period overruns this (default 100 ms)",
+        default=None,
+        help="the watchdog stops the robot when the loop sends no command for this long "
+        "(default: three control periods, 100 ms at 30 Hz)",
+    )
+    agent.add_argument(
+        "--nice",
+        type=int,
+        default=AGENT_NICE,
+        help=f"the agent's CPU priority, -20 (highest) to 19 (default {AGENT_NICE}: the control loop comes "
+        "first on a busy machine; below 0 needs root or CAP_SYS_NICE, else the agent says so and goes on)",
     )
     agent.add_argument(
         "--keep-running-without-studio",
@@ -851,7 +901,11 @@ def _run_agent(args: argparse.Namespace) -> int:
     from robot.agent.agent import Agent, AgentOptions, TokenRefusedError
     from robot.agent.backend import RobotBackend
     from robot.agent.safety import SafetyLimits
+    from robot.priority import current_nice, set_nice
 
+    # First, before any thread starts: the threads the agent makes (the control loop's among
+    # them) inherit the priority.
+    not_raised = set_nice(args.nice, "the agent")
     if args.register and args.token:
         raise ValueError("--register makes a fresh token: give it or --token, not both")
     token: str | None
@@ -881,15 +935,19 @@ def _run_agent(args: argparse.Namespace) -> int:
 
         backend = Ros2Robot(RclpyTransport())
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    if not_raised:
+        busy = "on a busy machine the watchdog may stop real-time runs"
+        logging.getLogger("dolly.agent").warning("%s; %s", not_raised, busy)
     state_dir = args.state_dir or Path("data") / "agent" / args.name
-    if not 10 <= args.deadline_ms <= 5000:
+    if args.deadline_ms is not None and not 10 <= args.deadline_ms <= 5000:
         raise ValueError(f"--deadline-ms must be between 10 and 5000, got {args.deadline_ms}")
     limits = SafetyLimits.for_robot(
-        stop_on_studio_lost=not args.keep_running_without_studio, deadline_s=args.deadline_ms / 1000
+        stop_on_studio_lost=not args.keep_running_without_studio,
+        deadline_s=None if args.deadline_ms is None else args.deadline_ms / 1000,
     )
     agent = Agent(backend, AgentOptions(args.studio, token, args.name, state_dir, limits=limits))
     signal.signal(signal.SIGTERM, lambda *_: agent.shutdown())
-    print(f"dolly agent {args.name} ({args.backend}) connecting to {args.studio}", flush=True)
+    print(f"dolly agent {args.name} ({args.backend}, nice {current_nice()}) connecting to {args.studio}", flush=True)
     try:
         agent.run_forever()
     except KeyboardInterrupt:

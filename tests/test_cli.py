@@ -80,14 +80,19 @@ def test_bench_env_prints_every_figure_next_to_pendulum():
 
 
 def test_bench_realtime_counts_the_runs_the_watchdog_stopped_and_where_the_period_went():
-    result = dolly("bench", "realtime", "--runs", "2", "--load", "1", "--max-seconds", "1")
+    result = dolly("bench", "realtime", "--runs", "2", "--load", "1", "--max-seconds", "1", "--nice", "0,5")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["runs"] == 2 and report["load_processes"] == 1 and report["control_hz"] == 30
-    assert sum(report["outcomes"].values()) == 2 and report["steps"] > 0
-    assert 0 <= report["watchdog_stops"] <= 2 and len(report["stopped_at_steps"]) == report["watchdog_stops"]
-    assert 0 < report["observation_ms"]["p50"] <= report["observation_ms"]["max"]
-    assert report["sent_kib_per_step"] > 0  # telemetry and frames, serialised as the agent sends them
+    # One set of runs per priority, each at the priority asked for (5: no privilege needed).
+    assert [level["nice"] for level in report["levels"]] == [0, 5]
+    for level in report["levels"]:
+        assert level["not_set"] is None and level["deadline_ms"] == 100.0
+        assert sum(level["outcomes"].values()) == 2 and level["steps"] > 0
+        assert 0 <= level["watchdog_stops"] <= 2 and len(level["stopped_at_steps"]) == level["watchdog_stops"]
+        assert 0 < level["observation_ms"]["p50"] <= level["observation_ms"]["max"]
+        assert level["sent_kib_per_step"] > 0  # telemetry and frames, serialised as the agent sends them
+    assert dolly("bench", "realtime", "--nice", "-30").returncode == 2  # refused before any run
 
 
 def test_tune_reward_reports_its_choice():

@@ -196,6 +196,9 @@ def test_every_command_is_a_real_dolly_command(compose, name):
     assert args.command == DOLLY_SERVICES[name]
     if name == "twin":
         assert args.backend == "twin"
+        # Its priority is the container's CPU weight: ahead of the workers', which yield.
+        services = compose["services"]
+        assert services["twin"]["cpu_shares"] > 1024 > services["worker"]["cpu_shares"]
         studio = urlsplit(args.studio)
         assert (studio.hostname, studio.port) == ("studio", 8000)
         assert 8000 in container_ports(compose["services"]["studio"])

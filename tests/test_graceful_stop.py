@@ -147,9 +147,26 @@ def test_dolly_up_stops_on_sigterm_with_its_twin_online_and_its_worker_busy(tmp_
     assert status == 201, job
     wait_until(lambda: http("GET", f"{base}/api/jobs/{job['id']}")[1]["status"] == "running", "the worker to start")
     wait_until(lambda: any(r["online"] for r in http("GET", f"{base}/api/robots")[1]["items"]), "the twin online")
+    # Training yields the CPU, the twin's control loop takes it first (every thread of each).
+    priorities = children_priorities(up.pid)
+    assert priorities["worker"] == {10}, priorities
+    assert priorities["agent"] == ({-10} if os.geteuid() == 0 else {0}), priorities
     sigterm_and_time(up)
     assert up.returncode == 0, output.text
     assert "Dolly Studio stopped." in output.text
+
+
+def children_priorities(pid: int) -> dict[str, set[int]]:
+    """The nice values of the threads of `pid`'s `dolly worker` and `dolly agent` children."""
+    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    found: dict[str, set[int]] = {}
+    for child in children:
+        command = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+        kind = next((k for k in ("worker", "agent") if k.encode() in command), None)
+        if kind is not None:
+            tasks = Path(f"/proc/{child}/task").iterdir()
+            found[kind] = {int(Path(t, "stat").read_text().rsplit(")", 1)[1].split()[16]) for t in tasks}
+    return found
 
 
 def test_dolly_agent_stops_on_sigterm_while_the_studio_is_down(tmp_path: Path, processes: list) -> None:

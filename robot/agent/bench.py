@@ -8,6 +8,7 @@ jitter p99 at most 5 ms.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from robot.agent.control import ControlLoop
 from robot.agent.policy import OnnxPolicy, RobotProfile
 from robot.agent.protocol import Run, Telemetry
 from robot.agent.twin import TwinRobot
+from robot.priority import AGENT_NICE
 
 GOALS = {"inference_p99_ms": 1.0, "jitter_p99_ms": 5.0}
 
@@ -128,18 +130,15 @@ class _TimedTwin:
         return observation
 
 
-def bench_realtime_runs(
-    policy_folder: Path, runs: int = 20, load: int = 2, frame_hz: float = 10.0, max_seconds: float = 30.0
-) -> dict[str, Any]:
-    """`runs` consecutive real-time runs of the policy on the twin, from P1 to P5 in turn,
-    with `load` processes spinning on the cores meanwhile (0: a quiet machine), each
-    message serialised to JSON as the agent sends it. Counts the runs the watchdog
-    stopped, and where the periods went: the robot's observation (render, noise,
-    detector), the rest of the step, the period between commands."""
-    import multiprocessing
-
+def _runs_at_priority(
+    policy_folder: Path, nice: int, runs: int, frame_hz: float, max_seconds: float, results: Any
+) -> None:
+    """One priority's runs, in a process of their own (a child process: every thread the
+    loop starts inherits the priority, as in `dolly agent`); the report goes to `results`."""
     from robot.agent.protocol import RunFinished
+    from robot.priority import current_nice, set_nice
 
+    not_set = set_nice(nice, "the bench")
     policy = OnnxPolicy.from_folder(policy_folder, RobotProfile.from_task_config())
     twin = TwinRobot(seed=0)
     twin.connect()
@@ -153,11 +152,6 @@ def bench_realtime_runs(
         if isinstance(message, Telemetry) and message.step > 1:
             periods.append(message.loop_ms)
 
-    context = multiprocessing.get_context("spawn")
-    stop = context.Event()
-    spinners = [context.Process(target=_spin, args=(stop,), daemon=True) for _ in range(load)]
-    for spinner in spinners:
-        spinner.start()
     loop = ControlLoop(timed, policy, collect)  # type: ignore[arg-type]
     finished: list[RunFinished] = []
     try:
@@ -172,45 +166,94 @@ def bench_realtime_runs(
             )
             finished.append(loop.run(order))
     finally:
-        stop.set()
-        for spinner in spinners:
-            spinner.join(timeout=5)
         loop.close()
         twin.disconnect()
     stopped = [f for f in finished if f.outcome == "stopped" and f.reason == "watchdog"]
+    steps = sum(f.steps for f in finished)
+    results.put(
+        {
+            "nice": current_nice(),
+            "asked_nice": nice,
+            "not_set": not_set,
+            "deadline_ms": round(loop.deadline_s * 1000, 1),
+            "watchdog_stops": len(stopped),
+            "stopped_at_steps": [f.steps for f in stopped],
+            "outcomes": {o: sum(f.outcome == o for f in finished) for o in sorted({f.outcome for f in finished})},
+            "steps": steps,
+            "period_ms": _percentiles(periods) if periods else None,
+            "observation_ms": _percentiles(timed.observe_ms) if timed.observe_ms else None,
+            "sent_kib_per_step": round(sent_bytes / 1024 / max(1, steps), 2),
+        }
+    )
+
+
+def bench_realtime_runs(
+    policy_folder: Path,
+    runs: int = 20,
+    load: int = 12,
+    frame_hz: float = 10.0,
+    max_seconds: float = 30.0,
+    nice_levels: tuple[int, ...] = (0, AGENT_NICE),
+) -> dict[str, Any]:
+    """`runs` consecutive real-time runs of the policy on the twin, from P1 to P5 in turn,
+    with `load` processes spinning on the cores meanwhile (0: a quiet machine), once per
+    priority in `nice_levels` (0: an ordinary process; `AGENT_NICE`: as `dolly agent` runs),
+    the same load throughout, each message serialised to JSON as the agent sends it.
+    Counts the runs the watchdog stopped, and where the periods went: the robot's
+    observation (render, noise, detector), the period between commands."""
+    import multiprocessing
+
+    policy = OnnxPolicy.from_folder(policy_folder, RobotProfile.from_task_config())
+    context = multiprocessing.get_context("spawn")
+    stop = context.Event()
+    spinners = [context.Process(target=_spin, args=(stop,), daemon=True) for _ in range(load)]
+    for spinner in spinners:
+        spinner.start()
+    levels = []
+    try:
+        for nice in nice_levels:
+            results = context.Queue()
+            child = context.Process(
+                target=_runs_at_priority, args=(policy_folder, nice, runs, frame_hz, max_seconds, results)
+            )
+            child.start()
+            levels.append(results.get())
+            child.join()
+    finally:
+        stop.set()
+        for spinner in spinners:
+            spinner.join(timeout=5)
     return {
         "policy": {"algo": policy.contract.get("algo"), "task": policy.task, "sha256": policy.sha256[:12]},
         "runs": runs,
         "load_processes": load,
+        "cores": os.cpu_count(),
         "frame_hz": frame_hz,
         "control_hz": policy.contract["control_hz"],
-        "deadline_ms": loop.safety.limits.deadline_s * 1000,
-        "watchdog_stops": len(stopped),
-        "stopped_at_steps": [f.steps for f in stopped],
-        "outcomes": {o: sum(f.outcome == o for f in finished) for o in sorted({f.outcome for f in finished})},
-        "steps": sum(f.steps for f in finished),
-        "period_ms": _percentiles(periods) if periods else None,
-        "observation_ms": _percentiles(timed.observe_ms) if timed.observe_ms else None,
-        "sent_kib_per_step": round(sent_bytes / 1024 / max(1, sum(f.steps for f in finished)), 2),
+        "levels": levels,
     }
 
 
 def format_realtime_report(report: dict[str, Any]) -> str:
-    per, obs = report["period_ms"] or {}, report["observation_ms"] or {}
-
-    def spread(stats: dict[str, float]) -> str:
-        p50, p99, top = (stats.get(key, 0.0) for key in ("p50", "p99", "max"))
+    def spread(stats: dict[str, float] | None) -> str:
+        p50, p99, top = ((stats or {}).get(key, 0.0) for key in ("p50", "p99", "max"))
         return f"p50 {p50:6.2f} ms  p99 {p99:6.2f} ms  max {top:7.2f} ms"
 
-    deadline = f"deadline {report['deadline_ms']:.0f} ms"
-    return "\n".join(
-        [
-            f"real-time runs: {report['runs']} runs from P1-P5 on the twin at {report['control_hz']} Hz, "
-            f"frames at {report['frame_hz']:g} Hz, {report['load_processes']} processes spinning on the cores",
-            f"watchdog stops     {report['watchdog_stops']} of {report['runs']} ({deadline})"
-            + (f", at steps {report['stopped_at_steps']}" if report["stopped_at_steps"] else ""),
-            f"outcomes           {report['outcomes']}, {report['steps']:,} steps",
-            f"loop period        {spread(per)}",
-            f"observation        {spread(obs)} (render, camera noise, detector)",
+    lines = [
+        f"real-time runs: {report['runs']} runs from P1-P5 on the twin at {report['control_hz']} Hz per priority, "
+        f"frames at {report['frame_hz']:g} Hz, {report['load_processes']} processes spinning on "
+        f"{report['cores']} cores"
+    ]
+    for level in report["levels"]:
+        stops = f"{level['watchdog_stops']} of {report['runs']} (deadline {level['deadline_ms']:.0f} ms)"
+        if level["stopped_at_steps"]:
+            stops += f", at steps {level['stopped_at_steps']}"
+        lines += [
+            f"nice {level['nice']:>3}"
+            + (f" (asked {level['asked_nice']}: {level['not_set']})" if level["not_set"] else ""),
+            f"  watchdog stops   {stops}",
+            f"  outcomes         {level['outcomes']}, {level['steps']:,} steps",
+            f"  loop period      {spread(level['period_ms'])}",
+            f"  observation      {spread(level['observation_ms'])} (render, camera noise, detector)",
         ]
-    )
+    return "\n".join(lines)

@@ -41,6 +41,17 @@ Emit = Callable[[Any], None]
 JPEG_QUALITY = 70
 
 
+def watchdog_detail(late_s: float, deadline_s: float, hz: int) -> str:
+    """The watchdog's stop, in words: how long the loop went without a command, against what."""
+    periods = deadline_s * hz
+    whole_periods = abs(periods - round(periods)) < 0.01
+    limit = f"{deadline_s * 1000:.0f} ms" + (f", {periods:.0f} periods at {hz} Hz" if whole_periods else "")
+    return (
+        f"the control loop sent no command for {late_s * 1000:.0f} ms (the limit is {limit}), so the robot "
+        "was stopped: the machine was too busy to drive it in real time"
+    )
+
+
 class ControlLoop:
     """Runs episodes of `policy` on `backend`; `estop` (any thread) stops the current one."""
 
@@ -61,7 +72,8 @@ class ControlLoop:
         self._scales = action_scales(self.config.robot)
         self.stopped_at: float | None = None
         """When the robot was last told to stop (monotonic), for the e-stop's latency."""
-        self.watchdog = Watchdog(self.safety.limits.deadline_s, self._on_watchdog)
+        self.deadline_s = self.safety.limits.deadline_for(self.dt_s)
+        self.watchdog = Watchdog(self.deadline_s, self._on_watchdog)
 
     # -- stops from any thread -----------------------------------------------------------
     def estop(self, reason: str = "") -> None:
@@ -79,7 +91,7 @@ class ControlLoop:
     def _on_watchdog(self, late_s: float) -> None:
         self.backend.stop()
         self.stopped_at = time.monotonic()
-        self.safety.request_stop("watchdog", f"the control loop missed its deadline by {late_s * 1000:.0f} ms")
+        self.safety.request_stop("watchdog", watchdog_detail(late_s, self.deadline_s, self.hz))
 
     def close(self) -> None:
         self.watchdog.close()

@@ -28,15 +28,24 @@ class SafetyLimits:
     """Forward acceleration (and braking) per command change; full speed in 0.25 s."""
     max_yaw_accel_rad_s2: float = 12.0
     max_turret_accel_rad_s2: float = 12.0
-    deadline_s: float = 0.1
-    """The control loop must come round within this (three periods at 30 Hz)."""
+    deadline_periods: float = 3.0
+    """The watchdog stops the robot when the loop sends no command for this many control
+    periods (100 ms at 30 Hz): a stalled loop, a hung driver. A busy machine's delays are
+    for the agent's priority to absorb (`robot.priority`), not for a longer deadline: a
+    watchdog that relaxed as the machine got busier would fail exactly when it is needed."""
+    deadline_s: float | None = None
+    """A fixed deadline instead, whatever the control rate (`dolly agent --deadline-ms`)."""
     lost_subject_s: float = 1.0
     stop_on_studio_lost: bool = True
 
+    def deadline_for(self, dt_s: float) -> float:
+        """The watchdog's deadline for a loop with control period `dt_s`."""
+        return self.deadline_s if self.deadline_s is not None else self.deadline_periods * dt_s
+
     @classmethod
-    def for_robot(cls, config: TaskConfig | None = None, **changes: float | bool) -> SafetyLimits:
+    def for_robot(cls, config: TaskConfig | None = None, **changes: float | bool | None) -> SafetyLimits:
         robot = (config or TaskConfig()).robot
-        values: dict[str, float | bool] = {
+        values: dict[str, float | bool | None] = {
             "max_speed_m_s": robot.max_speed_m_s,
             "max_yaw_rate_rad_s": robot.max_yaw_rate_rad_s,
             "max_pan_rate_rad_s": robot.max_pan_rate_rad_s,

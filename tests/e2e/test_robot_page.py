@@ -63,11 +63,12 @@ def agent_of(tmp_path) -> Iterator:
     """Start `dolly agent` for a robot; stopped (Ctrl-C) at the end of the test."""
     processes: list[subprocess.Popen[str]] = []
 
-    def start(studio, token: str, name: str) -> subprocess.Popen[str]:
-        # The most patient watchdog the command allows: the browser, the studio and the agent
-        # share two (perhaps busy) cores here, and this test is about the e-stop (the watchdog
-        # has tests of its own, tests/robot/agent).
-        command = [DOLLY, "agent", "--studio", studio.url, "--name", name, "--backend", "twin", "--deadline-ms", "5000"]
+    def start(studio, token: str, name: str, deadline_ms: int = 5000) -> subprocess.Popen[str]:
+        # By default the most patient watchdog the command allows: the browser, the studio and
+        # the agent share two (perhaps busy) cores here, and the tests are about the e-stop and
+        # the page (the watchdog has tests of its own, tests/robot/agent).
+        command = [DOLLY, "agent", "--studio", studio.url, "--name", name, "--backend", "twin"]
+        command += ["--deadline-ms", str(deadline_ms)]
         process = subprocess.Popen(
             [*command, "--state-dir", str(tmp_path / "agent")],
             env={**os.environ, "DOLLY_AGENT_TOKEN": token},
@@ -239,3 +240,39 @@ def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
     expect(progress).to_have_attribute("data-status", "cancelled")
     assert api(studio_up, f"/api/robots/{robot_id}/sim2real")["status"] == "cancelled"
     screenshot(page, "robot-campaign")
+
+
+def test_a_run_the_watchdog_stops_says_why_and_what_to_do(page, studio_up, agent_of):
+    from playwright.sync_api import expect
+
+    policy_id = register_policy(studio_up.data_dir)
+    page.goto(f"{studio_up.url}/#/robot")
+    page.get_by_test_id("robot-name").fill("e2e-busy")
+    page.get_by_test_id("robot-backend").select_option("twin")
+    page.get_by_test_id("robot-register").click()
+    token = page.get_by_test_id("robot-token").inner_text().strip()
+    robot_id = next(r["id"] for r in api(studio_up, "/api/robots")["items"] if r["name"] == "e2e-busy")
+    # A deadline (10 ms) shorter than one control period (33 ms): the loop, pacing itself to
+    # 30 Hz, always misses it, as a loop on a machine too busy to keep time would.
+    agent_of(studio_up, token, "e2e-busy", deadline_ms=10)
+    row = page.locator(f'[data-testid="robot-row"][data-robot-id="{robot_id}"]')
+    expect(row.get_by_test_id("robot-online")).to_have_attribute("data-online", "true")
+    row.click()
+    expect(page.get_by_test_id("robot-selected")).to_have_attribute("data-robot-id", str(robot_id))
+    page.get_by_test_id("deploy-policy").select_option(str(policy_id))
+    page.get_by_test_id("deploy-button").click()
+    selected = page.get_by_test_id("robot-selected")
+    expect(selected.get_by_test_id("deploy-status")).to_have_attribute("data-status", "ready")
+    expect(page.get_by_test_id("run-realtime")).to_be_checked()
+    page.get_by_test_id("run-button").click()
+
+    expect(page.get_by_test_id("run-status")).to_have_text("stopped")
+    expect(page.get_by_test_id("run-reason")).to_have_text("watchdog")
+    help_text = page.get_by_test_id("run-stop-help")
+    expect(help_text).to_contain_text("too busy to drive the robot in real time")
+    expect(help_text).to_contain_text("untick “realtime”")
+    expect(page.get_by_test_id("live-events")).to_contain_text("sent no command for")
+    expect(page.get_by_test_id("live-events")).to_contain_text("the limit is 10 ms")
+    run = api(studio_up, f"/api/runs?robot_id={robot_id}&include_series=false")["items"][-1]
+    assert (run["status"], run["reason"]) == ("stopped", "watchdog")
+    screenshot(page, "robot-watchdog-stop")

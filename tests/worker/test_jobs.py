@@ -29,7 +29,7 @@ def request(algo: str, versions: dict, task: str = "base", steps: int = 4096, **
 
 
 @pytest.mark.slow
-def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, start_worker):
+def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, start_worker, tmp_path):
     _, versions = library_copy
     jobs = {}
     for algo in ("gail", "ppo", "bc"):
@@ -37,7 +37,9 @@ def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, 
         assert response.status_code == 201, response.text
         assert response.json()["status"] == "queued"
         jobs[algo] = response.json()["id"]
-    worker = start_worker("--exit-when-idle")
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    worker = start_worker("--exit-when-idle", TMPDIR=str(scratch))
     for algo, job_id in jobs.items():
         job = wait_for_job(api, job_id, finished)
         assert job["status"] == "succeeded", (algo, job["error"], api.get(f"/api/jobs/{job_id}/logs").json()[-3:])
@@ -75,6 +77,9 @@ def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, 
             assert any(line.startswith("the warm start alone: framed") for line in logs)
     worker.wait(timeout=60)
     assert worker.returncode == 0
+    # The libraries' loggers kept their folders in the jobs' own: a studio trains many jobs,
+    # and a folder left in /tmp by each one adds up.
+    assert not [p.name for p in scratch.iterdir() if p.name.startswith(("SB3-", "imitation-"))]
 
     # Each kind of policy evaluates again from its stored file (BC's is a policy file,
     # which torch's weights-only loading refuses without the types it holds).

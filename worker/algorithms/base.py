@@ -63,6 +63,8 @@ class SB3Learner(Learner):
         """The model of the last checkpoint, on `venv`."""
 
     def train(self) -> None:
+        from stable_baselines3.common import logger as sb3_logger
+
         from worker.algorithms.common import ProgressCallback, make_venv, read_state
         from worker.algorithms.selection import BestPolicySelection
 
@@ -76,6 +78,9 @@ class SB3Learner(Learner):
             ctx.log(f"resumed from the checkpoint at {self.model.num_timesteps} steps")
         else:
             self.model = self._make(venv)
+        # Progress goes to the job; an SB3 model left without a logger makes one with a fresh
+        # folder under /tmp every `learn`, and a studio trains many.
+        self.model.set_logger(sb3_logger.configure(str(ctx.workdir / "sb3"), format_strings=[]))
         callback = ProgressCallback(
             ctx, config, config.total_timesteps, checkpoint=self._checkpoint, selection=self.selection
         )

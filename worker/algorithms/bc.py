@@ -29,7 +29,9 @@ def make_policy(
     return ActorCriticPolicy(observation_space, action_space, lambda _: learning_rate, net_arch=list(net_arch))
 
 
-def make_bc(policy: ActorCriticPolicy, demonstrations: list[Any], config: BCConfig, seed: int) -> bc.BC:
+def make_bc(policy: ActorCriticPolicy, demonstrations: list[Any], config: BCConfig, seed: int, log_dir: Path) -> bc.BC:
+    """BC on `demonstrations`; its (silent) logger keeps `log_dir`, in the job's folder: left
+    unset, imitation makes a new folder under /tmp for every trainer."""
     transitions = rollout.flatten_trajectories(demonstrations)
     return bc.BC(
         observation_space=policy.observation_space,
@@ -42,7 +44,7 @@ def make_bc(policy: ActorCriticPolicy, demonstrations: list[Any], config: BCConf
         ent_weight=config.ent_weight,
         l2_weight=config.l2_weight,
         device="cpu",
-        custom_logger=imitation_logger.configure(format_strs=[]),  # progress goes to the job, not stdout
+        custom_logger=imitation_logger.configure(str(log_dir), format_strs=[]),  # progress goes to the job
     )
 
 
@@ -63,7 +65,7 @@ class BCLearner(Learner):
             self._policy.load_state_dict(torch.load(ctx.checkpoint_dir / "policy.pt", weights_only=True))
             first_epoch = int(state["epochs"])
             ctx.log(f"resumed from the checkpoint after {first_epoch} epochs")
-        trainer = make_bc(self._policy, self.demonstrations, settings, config.seed + first_epoch)
+        trainer = make_bc(self._policy, self.demonstrations, settings, config.seed + first_epoch, ctx.workdir / "bc")
         transitions = rollout.flatten_trajectories(self.demonstrations)
         samples = len(transitions)
         # A fixed sample of the demos scores the fit (negative log-likelihood) each epoch.

@@ -176,7 +176,7 @@ class GAILLearner(Learner):
         config, epochs = self.config, self.config.gail.bc_warm_start_epochs
         self.ctx.phase(JobPhaseName.warm_start)
         self.ctx.log(f"warm start: {epochs} epochs of BC on the demos")
-        warm = make_bc(self.gen_algo.policy, self.demonstrations, config.bc, config.seed)
+        warm = make_bc(self.gen_algo.policy, self.demonstrations, config.bc, config.seed, self.ctx.workdir / "bc")
         warm.train(n_epochs=epochs, progress_bar=False, log_interval=10**9)
         metrics = evaluate(lambda: sb3_policy_callable(self.gen_algo.policy), config.task, config.eval)
         self.warm_start_metrics = {"epochs": epochs, **headline(metrics["overall"])}

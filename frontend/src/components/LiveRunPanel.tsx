@@ -1,5 +1,6 @@
 import type { LiveConnection } from "../robot/live";
 import type { LiveView } from "../robot/liveView";
+import { stopHelp } from "../robot/stopReasons";
 import { type ExpertFigure, expertText } from "../training/expert";
 import { RETURN_HELP } from "./metricHelp";
 
@@ -39,6 +40,7 @@ export function LiveRunPanel({
   expert?: ExpertFigure | undefined;
 }) {
   const reward = (value: number | null) => (value === null ? "—" : value.toFixed(2));
+  const help = view.runStatus === "stopped" ? stopHelp(view.reason) : null;
   return (
     <section class="panel live-run">
       <h3>Run</h3>
@@ -88,6 +90,11 @@ export function LiveRunPanel({
           </dd>
         </div>
       </dl>
+      {help && (
+        <p class="notice stop-help" role="status" data-testid="run-stop-help">
+          {help}
+        </p>
+      )}
       <h3>Events</h3>
       {view.events.length === 0 ? (
         <p class="muted small-text">None yet: runs, deploys and safety events show here.</p>

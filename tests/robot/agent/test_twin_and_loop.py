@@ -180,7 +180,23 @@ def test_the_watchdog_stops_a_stalled_loop(base_policy_folder):
     assert robot.stopped_during_stall  # the robot was stopped while the loop was stuck
     assert (done.outcome, done.reason) == ("stopped", "watchdog")
     assert done.steps == 14  # the stalled step was the last: nothing was sent after it
-    assert any(isinstance(m, Safety) and m.event == "watchdog" and "deadline" in m.detail for m in messages)
+    details = [m.detail for m in messages if isinstance(m, Safety) and m.event == "watchdog"]
+    assert len(details) == 1 and "sent no command for" in details[0] and "the limit is 2000 ms" in details[0]
+    assert "too busy" in details[0]  # what it means, in words
+
+
+def test_the_watchdog_deadline_is_three_control_periods_unless_fixed(twin, base_policy_folder):
+    policy = OnnxPolicy.from_folder(base_policy_folder, RobotProfile.from_task_config())
+    loops = [
+        ControlLoop(twin, policy, lambda _: None),
+        ControlLoop(twin, policy, lambda _: None, SafetyLimits.for_robot(deadline_s=0.25)),
+    ]
+    try:
+        assert [loop.watchdog.deadline_s for loop in loops] == [pytest.approx(3 / 30), 0.25]
+    finally:
+        for loop in loops:
+            loop.close()
+    assert SafetyLimits().deadline_for(1 / 10) == pytest.approx(0.3)  # a 10 Hz policy: 300 ms
 
 
 @pytest.mark.parametrize("task", ["base", "full"])
