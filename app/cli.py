@@ -225,7 +225,7 @@ def _run_bench_env(args: argparse.Namespace) -> int:
 
 
 def _run_bench_library(args: argparse.Namespace) -> int:
-    from app.bench import bench_library, format_library_report
+    from app.library.bench import bench_library, format_library_report
 
     report = bench_library(demos=args.demos, queries=args.queries, saves=args.saves, database_url=args.database_url)
     print(format_library_report(report) if args.table else json.dumps(report, indent=2))
@@ -345,10 +345,10 @@ def _add_serve(commands: argparse._SubParsersAction) -> None:
 
 
 def _run_serve(args: argparse.Namespace) -> int:
-    from app.access_cli import sign_in_banner
     from app.api.main import create_app
     from app.core.config import Settings
     from app.launcher import make_server, serve
+    from app.security.cli import sign_in_banner
 
     overrides = {k: v for k, v in (("port", args.port), ("host", args.host)) if v is not None}
     settings = Settings(**overrides)
@@ -528,8 +528,8 @@ def _algo_overrides(pairs: list[str]) -> dict[str, dict[str, Any]]:
 def _run_train(args: argparse.Namespace) -> int:
     import time
 
-    from app.job_queue import JobQueue
-    from app.jobs import JobRequest, submit_job
+    from app.jobs.queue import JobQueue
+    from app.jobs.submit import JobRequest, submit_job
 
     studio = _studio()
     try:
@@ -648,7 +648,7 @@ def _run_experiment_sim2real(args: argparse.Namespace) -> int:
     import shlex
     import time
 
-    from app.sim2real_experiment import run_campaigns, write_sim2real_report
+    from app.robots.sim2real_experiment import run_campaigns, write_sim2real_report
 
     policy_ids = [int(p) for p in args.policies.split(",") if p.strip()]
     started = time.monotonic()
@@ -723,7 +723,7 @@ def _add_demos(commands: argparse._SubParsersAction) -> None:
 
 
 def _run_demos_seed(args: argparse.Namespace) -> int:
-    from app.seeding import seed_demos
+    from app.library.seeding import seed_demos
 
     studio = _studio()
     try:
@@ -741,7 +741,7 @@ def _run_demos_seed(args: argparse.Namespace) -> int:
 
 
 def _run_demos_list(args: argparse.Namespace) -> int:
-    from app.filters import DemoFilter
+    from app.library.filters import DemoFilter
 
     studio = _studio()
     try:
@@ -973,7 +973,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_up(commands)
     _add_training(commands)
     _add_agent(commands)
-    from app.access_cli import add_access_commands  # light: no torch, no pybullet
+    from app.security.cli import add_access_commands  # light: no torch, no pybullet
 
     add_access_commands(commands)
     return parser
@@ -981,7 +981,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from app.library import ConflictError, NotFoundError
+    from app.library.demos import ConflictError, NotFoundError
 
     try:
         return int(args.handler(args))

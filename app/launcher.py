@@ -27,7 +27,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from app.core.config import Settings
-from app.filters import DemoFilter
+from app.library.filters import DemoFilter
 
 if TYPE_CHECKING:
     import uvicorn
@@ -46,7 +46,7 @@ SAMPLE_DEMOS = (("base", 5), ("full", 5))
 
 def seed_samples(studio: object) -> int:
     """Record the sample demos if the library has none yet; returns how many were made."""
-    from app.seeding import seed_demos
+    from app.library.seeding import seed_demos
     from app.studio import Studio
 
     assert isinstance(studio, Studio)
@@ -144,8 +144,8 @@ def serve(server: uvicorn.Server, on_stop: Callable[[], None] | None = None) -> 
 def run_studio(
     settings: Settings, with_viewer: bool = True, seed: bool = True, with_worker: bool = True, with_twin: bool = True
 ) -> None:
-    from app.access_cli import sign_in_banner
     from app.api.main import create_app
+    from app.security.cli import sign_in_banner
 
     settings.check_safe_to_serve()
     app = create_app(settings)
@@ -155,7 +155,7 @@ def run_studio(
         if made:
             print(f"The library was empty: recorded {made} sample demos (tagged sample).", flush=True)
     if with_viewer:
-        from app.viewer import StudioViewer
+        from app.viewer.server import StudioViewer
 
         studio.viewer = StudioViewer(host=settings.host, port=settings.viewer_port, dev_panel=settings.viewer_dev_panel)
         app.state.teleop.on_tick = studio.viewer.follow

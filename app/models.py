@@ -57,7 +57,7 @@ class Tag(SQLModel, table=True):
 
 
 class DemoQuality(SQLModel):
-    """Quality metrics, computed when a demo is saved (`app.quality`)."""
+    """Quality metrics, computed when a demo is saved (`app.library.quality`)."""
 
     length: int = 0
     """Control steps (actions)."""
@@ -192,7 +192,7 @@ class Job(SQLModel, table=True):
     id: int | None = Field(default=None, primary_key=True)
     kind: str = Field(index=True, max_length=16)
     config: dict[str, Any] = Field(sa_column=Column(JSON, nullable=False))
-    """The job's frozen config (`worker.config`), as JSON: enough to run it again."""
+    """The job's frozen config (`app.jobs.config`), as JSON: enough to run it again."""
     status: str = Field(default=JobStatus.queued.value, index=True, max_length=16)
     progress: float = 0.0
     """0 to 1."""
@@ -206,7 +206,7 @@ class Job(SQLModel, table=True):
     """How many times a worker started it (more than 1: it was resumed after a worker died)."""
     cancel_requested: bool = False
     error: str | None = Field(default=None, max_length=20_000)
-    """Why it failed, in one sentence (`app.job_queue.failure_sentence`); the traceback is in
+    """Why it failed, in one sentence (`app.jobs.queue.failure_sentence`); the traceback is in
     its log, at debug level."""
     artifacts: dict[str, Any] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
     policy_id: int | None = Field(default=None, index=True)
@@ -349,7 +349,7 @@ class Run(SQLModel, table=True):
 
 
 class OutlierPeers(SQLModel):
-    """What a demo's outlier verdict compared it with (`app.outliers`): the saved demos, not
+    """What a demo's outlier verdict compared it with (`app.library.outliers`): the saved demos, not
     in the trash, of its task and source, and of its operator when operators are compared
     apart (`DOLLY_OUTLIERS_BY_OPERATOR`)."""
 

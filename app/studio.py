@@ -6,19 +6,19 @@ from typing import TYPE_CHECKING
 
 from app.core.config import Settings
 from app.core.db import Database
-from app.datasets import DatasetStore
-from app.library import DemoLibrary
-from app.policies import PolicyRegistry
+from app.core.storage import storage_from_settings
+from app.library.datasets import DatasetStore
+from app.library.demos import DemoLibrary
+from app.library.policies import PolicyRegistry
 from app.security.accounts import AccountStore
-from app.storage import storage_from_settings
 
 if TYPE_CHECKING:
-    from app.viewer import StudioViewer
+    from app.viewer.server import StudioViewer
 
 
 class Studio:
     """Database, storage, demo library, datasets, the policy registry and the accounts, sharing one
-    engine and one storage (`app.storage`: the data folder, or an S3 store).
+    engine and one storage (`app.core.storage`: the data folder, or an S3 store).
 
     Building it upgrades the database to the newest migration, marks recordings whose
     process died as incomplete and judges the outliers afresh.

@@ -28,7 +28,7 @@ from typing import Any
 
 def record_demos(task: str, count: int, path: Path) -> None:
     from app.core.config import Settings
-    from app.seeding import seed_demos
+    from app.library.seeding import seed_demos
     from app.studio import Studio
     from worker.experiments import DIVERSITY_LEVELS, level_seed
 
@@ -59,8 +59,8 @@ def headline(metrics: dict[str, Any]) -> dict[str, float]:
 def run_one(job: dict[str, Any]) -> dict[str, Any]:
     import torch
 
+    from app.jobs.config import TrainConfig
     from worker.algorithms import make_learner
-    from worker.config import TrainConfig
     from worker.context import JobContext
     from worker.evaluation import evaluate, sb3_policy_callable
 

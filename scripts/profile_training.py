@@ -43,10 +43,10 @@ def main() -> None:
     import torch
 
     from app.core.config import Settings
-    from app.seeding import seed_demos
+    from app.jobs.config import PPOConfig, TrainConfig
+    from app.library.seeding import seed_demos
     from app.studio import Studio
     from worker.algorithms import make_learner
-    from worker.config import PPOConfig, TrainConfig
     from worker.context import JobContext
 
     torch.set_num_threads(args.threads)

@@ -108,8 +108,8 @@ def test_tune_reward_reports_its_choice():
 
 def test_demos_seed_list_export_import_round_trip(tmp_path, monkeypatch):
     from app.core.config import Settings
-    from app.datasets import DatasetCreate
-    from app.filters import DemoFilter
+    from app.library.datasets import DatasetCreate
+    from app.library.filters import DemoFilter
     from app.studio import Studio
 
     data = tmp_path / "data"

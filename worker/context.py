@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from app.job_queue import JobQueue
+from app.core.storage import Storage
+from app.jobs.queue import JobQueue
 from app.models import JobPhase, JobPhaseName, utc_now
-from app.storage import Storage
 
 CHECKPOINT_STATE = "state.json"
 """Written last into the checkpoint folder: its presence means the checkpoint is whole."""

@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from app.jobs.config import EvalConfig
 from robot.config import TaskConfig
 from robot.evaluation import EpisodeResult, PolicyCallable, run_episode, run_episodes, summarize
 from robot.starts import CANONICAL_STARTS
-from worker.config import EvalConfig
 
 
 def sb3_policy_callable(policy: Any) -> PolicyCallable:

@@ -32,12 +32,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.datasets import DatasetCreate
-from app.filters import DemoFilter
-from app.job_queue import JobQueue
-from app.jobs import JobRequest, submit_job
+from app.jobs.queue import JobQueue
+from app.jobs.submit import JobRequest, submit_job
+from app.library.datasets import DatasetCreate
+from app.library.filters import DemoFilter
+from app.library.policies import PolicyRegistry
 from app.models import FINISHED_STATUSES, Job, JobKind, JobStatus
-from app.policies import PolicyRegistry
 from app.studio import Studio
 
 if TYPE_CHECKING:
@@ -64,11 +64,11 @@ class ExperimentConfig:
     """TrainConfig fields for one algorithm's runs only (e.g. {"td3": {"total_timesteps":
     100_000}}: TD3's budget where the others run the preset's)."""
     preset: str | None = None
-    """A one-click preset (worker.config.TRAIN_PRESETS) for every run instead of
+    """A one-click preset (app.jobs.config.TRAIN_PRESETS) for every run instead of
     `total_timesteps`: the runs are then the jobs the Train page's button queues."""
 
     def __post_init__(self) -> None:
-        from worker.config import TRAIN_PRESETS
+        from app.jobs.config import TRAIN_PRESETS
 
         unknown = set(self.algo_overrides) - set(TABLE_ALGOS)
         if unknown:
@@ -97,7 +97,7 @@ def level_seed(index: int) -> int:
 
 def prepare_library(studio: Studio, config: ExperimentConfig) -> dict[str, int]:
     """Seed the demos of each diversity level once; their dataset version ids by level."""
-    from app.seeding import seed_demos
+    from app.library.seeding import seed_demos
 
     versions: dict[str, int] = {}
     for index, level in enumerate(DIVERSITY_LEVELS):

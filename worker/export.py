@@ -20,7 +20,7 @@ import torch
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.td3.policies import TD3Policy
 
-from app.storage import sha256_of_file
+from app.core.storage import sha256_of_file
 from robot import ENV_IDS
 from robot.config import TaskConfig
 from robot.spaces import ACTION_FIELDS, OBSERVATION_FIELDS, observation_bounds

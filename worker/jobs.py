@@ -12,10 +12,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from app.jobs.config import DEMO_ALGOS, EvalConfig, TrainConfig
+from app.library.policies import PolicyRegistry
 from app.models import Job, JobKind, JobPhaseName
-from app.policies import PolicyRegistry
 from app.studio import Studio
-from worker.config import DEMO_ALGOS, EvalConfig, TrainConfig
 from worker.context import JobContext
 
 

@@ -31,12 +31,12 @@ from datetime import timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.demo_files import Demonstration
-from app.job_queue import JobConflictError, JobQueue
+from app.jobs.config import DEMO_ALGOS, TrainConfig
+from app.jobs.queue import JobConflictError, JobQueue
+from app.library.demo_files import Demonstration
+from app.library.policies import PolicyRegistry
 from app.models import Job, JobKind, JobStatus, utc_now
-from app.policies import PolicyRegistry
 from app.studio import Studio
-from worker.config import DEMO_ALGOS, TrainConfig
 
 if TYPE_CHECKING:
     from types import ModuleType
@@ -195,7 +195,7 @@ def run_trial(
     replaced by the scratch one built from `demos` (the same demos, in the same order).
     """
     from app.core.config import Settings
-    from app.datasets import DatasetCreate
+    from app.library.datasets import DatasetCreate
     from app.models import DemoSource
     from worker.runner import Worker
 

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from app.jobs.config import EvalConfig
 from robot.config import StartConfig, TaskConfig
-from worker.config import EvalConfig
 
 
 @dataclass(frozen=True)

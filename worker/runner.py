@@ -26,7 +26,7 @@ from types import FrameType
 
 from app.core.config import Settings
 from app.core.db import is_disconnect
-from app.job_queue import JobConflictError, JobQueue
+from app.jobs.queue import JobConflictError, JobQueue
 from app.models import Job
 from app.studio import Studio
 from worker.context import JobCancelledError, JobContext

@@ -34,12 +34,12 @@ from app.api.routes import (
 )
 from app.api.validation import document_error_responses, install_input_validation
 from app.core.config import Settings, get_settings
-from app.demo_files import DemoFileError
-from app.library import ConflictError, NotFoundError
+from app.core.storage import StorageError
+from app.library.demo_files import DemoFileError
+from app.library.demos import ConflictError, NotFoundError
 from app.robots.hub import RobotHub
 from app.security.accounts import AccountStore
 from app.security.guard import RequestGuard
-from app.storage import StorageError
 from app.studio import Studio
 
 API_VERSION = "0.1.0"

@@ -1,4 +1,4 @@
-"""Answering a blob of the studio's storage as a download (`app.storage`)."""
+"""Answering a blob of the studio's storage as a download (`app.core.storage`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from urllib.parse import quote
 
 from fastapi.responses import FileResponse, Response, StreamingResponse
 
-from app.storage import Storage, StorageKeyError
+from app.core.storage import Storage, StorageKeyError
 
 
 def stored_file_response(

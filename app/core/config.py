@@ -5,7 +5,7 @@ Every variable is `DOLLY_<NAME>`: `DOLLY_DATA_DIR`, `DOLLY_DATABASE_URL`,
 `DOLLY_STORAGE_URL`, `DOLLY_S3_ENDPOINT_URL`, ... A `.env` file in the working directory
 is read too.
 
-Storage (`app.storage`, docs/data.md "Storage"): with `DOLLY_STORAGE_URL` unset, demo
+Storage (`app.core.storage`, docs/data.md "Storage"): with `DOLLY_STORAGE_URL` unset, demo
 files, policy artifacts, job checkpoints, run series and export caches live in the data
 folder. `DOLLY_STORAGE_URL=s3://bucket/prefix` puts them in an S3-compatible store
 instead (`DOLLY_S3_ENDPOINT_URL` for one that is not AWS, such as MinIO; credentials
@@ -94,7 +94,7 @@ class Settings(BaseSettings):
     """Port of the 3D viewer (viser) that `dolly up` starts beside the API."""
     viewer_dev_panel: bool = False
     """Show viser's developer controls (websocket URL, Dev Settings, scene tree) in the 3D
-    view at once; by default they wait behind its settings button (app/viewer.py)."""
+    view at once; by default they wait behind its settings button (app/viewer/server.py)."""
     frontend_dir: Path = Path(__file__).resolve().parents[2] / "frontend" / "dist"
     """The built browser UI, served at `/` (`make run` builds it)."""
     teleop_mapping: StickMapping = Field(default_factory=StickMapping)
@@ -113,7 +113,7 @@ class Settings(BaseSettings):
 
     @model_validator(mode="after")
     def _check_storage(self) -> Settings:
-        from app.storage import parse_storage_url
+        from app.core.storage import parse_storage_url
 
         parse_storage_url(self.storage_url)  # an unknown scheme or a bad bucket: a clear error now
         if self.s3_endpoint_url is not None and not self.s3_endpoint_url.startswith(("http://", "https://")):

@@ -6,7 +6,7 @@ start, left (P1), centre (P3) and right (P5), then `random_runs` runs from rando
 per start for a mean). Runs go one after another, each with its sim twin, on the twin
 backend faster than real time (`realtime: false`; a real robot ignores it). Run `i`
 gets seed `seed + i`, so a campaign can be run again exactly. The tables come from the
-finished runs (`GET /api/policies/{id}/sim2real`, `app.sim2real`).
+finished runs (`GET /api/policies/{id}/sim2real`, `app.robots.sim2real`).
 
 The campaign is an asyncio task of the hub: cancelling it stops the run in progress
 (an `estop`) and starts no other. A run that fails (the agent went away, or never

@@ -36,8 +36,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 from pydantic import BaseModel
 
+from app.library.policies import PolicyNotFoundError, PolicyRegistry, readiness
 from app.models import DeployState, Robot, Run, RunStatus, utc_now
-from app.policies import PolicyNotFoundError, PolicyRegistry, readiness
 from app.robots import live
 from app.robots.campaign import Campaign, CampaignPlan
 from app.robots.registry import RobotConflictError, RobotRegistry
@@ -70,7 +70,7 @@ class RobotOfflineError(RobotConflictError):
 
 
 class PolicyNotReadyError(RobotConflictError):
-    """The policy's evaluation says it is not ready (`app.policies.readiness`) and the deploy
+    """The policy's evaluation says it is not ready (`app.library.policies.readiness`) and the deploy
     was not forced."""
 
 
@@ -637,7 +637,7 @@ class RobotHub:
     async def deploy(self, robot_id: int, policy_id: int, force: bool = False) -> Robot:
         """Send `deploy`; the robot's deploy status is pending until the agent answers.
 
-        A policy that is not ready (`app.policies.readiness`: not evaluated, or framing
+        A policy that is not ready (`app.library.policies.readiness`: not evaluated, or framing
         under 90% of its evaluation shots) is refused unless `force`. That check comes
         last, so that a refusal `force` would not lift (offline, busy, another task) says
         so instead of asking for `force`."""

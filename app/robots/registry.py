@@ -19,7 +19,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, select
 
 from app.core.db import Database
-from app.library import ConflictError, NotFoundError
+from app.library.demos import ConflictError, NotFoundError
 from app.models import DeployState, Robot, RobotBackend, utc_now
 
 TOKEN_BYTES = 32

@@ -1,6 +1,6 @@
 """Robot runs: a row per run, and a file per run with its per-step series, real and sim.
 
-The file, `runs/run-<id:06d>.json` in the studio's storage (`app.storage`), holds
+The file, `runs/run-<id:06d>.json` in the studio's storage (`app.core.storage`), holds
 
     {"format": 1, "run_id": 7, "sim_outcome": "success" | null,
      "real": {"t": [...], "x": [...], "y": [...], "area": [...], "visible": [...],
@@ -12,7 +12,7 @@ one entry per control step: framing in the paper's units (frame 120 x 80, area i
 percent), pose in metres and radians in the world frame (subject at the origin), `t`
 in seconds since the start. The sim series is the twin's episode (`app.robots.shadow`):
 it may be shorter or longer than the real one, and the two are compared over their
-common prefix (`app.sim2real`). The file is replaced atomically (in a folder: a
+common prefix (`app.robots.sim2real`). The file is replaced atomically (in a folder: a
 temporary file, fsync, rename; in S3: one PUT), at least once a second while the run
 is in progress and once at its end, so that a killed server loses at most the last
 second of a run.
@@ -28,9 +28,9 @@ from sqlalchemy import func
 from sqlmodel import col, select
 
 from app.core.db import Database
-from app.library import NotFoundError
+from app.core.storage import Storage, StorageKeyError
+from app.library.demos import NotFoundError
 from app.models import Run, RunStatus, utc_now
-from app.storage import Storage, StorageKeyError
 from robot.agent.protocol import Telemetry
 
 SERIES_FORMAT = 1

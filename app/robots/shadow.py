@@ -5,7 +5,7 @@ the agent loads it, `robot.agent.policy.OnnxPolicy`) in `DollyInEnv` with the tr
 defaults (`kinematic` dynamics, `analytic` framing), reset from the same start with the
 same seed, and steps it once per real telemetry message: the two episodes advance in
 lockstep, so the live view shows them side by side and the per-step series line up
-step for step for the sim-to-real correlation (`app.sim2real`). Once the sim episode
+step for step for the sim-to-real correlation (`app.robots.sim2real`). Once the sim episode
 ends the twin holds its last values (`latest`); when the real run ends first, `finish`
 plays the sim episode to its end so that its return is a whole episode's.
 
@@ -22,7 +22,7 @@ import json
 import math
 from typing import Any
 
-from app.policies import PolicyRegistry
+from app.library.policies import PolicyRegistry
 from app.robots.runs import StepSample
 from robot.agent.policy import OnnxPolicy, RobotProfile
 from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS, TaskConfig

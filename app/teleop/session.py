@@ -27,9 +27,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from app.library import DemoLibrary
+from app.library.demos import DemoLibrary
+from app.library.recorder import FlushError, Recorder
 from app.models import DemoSource
-from app.recorder import FlushError, Recorder
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping, deadman_held, rate_limited, target_action
 from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS

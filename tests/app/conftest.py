@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from app.api.main import create_app
-from app.demo_files import Demonstration
+from app.library.demo_files import Demonstration
 from app.models import Demo, DemoSource
 from app.studio import Studio
 from robot.envs.dolly_in import DollyInEnv

@@ -378,7 +378,7 @@ def test_a_user_changes_their_own_password(locked, accounts_studio):
 
 
 def test_the_first_admin_and_tokens_from_the_command_line(accounts_studio, monkeypatch, capsys):
-    from app.access_cli import sign_in_banner
+    from app.security.cli import sign_in_banner
 
     banner = sign_in_banner(accounts_studio.settings, accounts_studio.accounts)
     password = re.search(r"password '([^']+)'", banner[0])

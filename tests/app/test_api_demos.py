@@ -8,7 +8,7 @@ from datetime import UTC, datetime, timedelta
 import numpy as np
 import pytest
 
-from app import demo_files
+from app.library import demo_files
 from app.models import DemoSource
 
 pytestmark = pytest.mark.both_databases  # SQLite and PostgreSQL

@@ -12,7 +12,7 @@ from sqlmodel import SQLModel
 
 from app.core.config import Settings
 from app.core.db import make_engine, upgrade_database
-from app.filters import DemoFilter
+from app.library.filters import DemoFilter
 from app.studio import Studio
 
 pytestmark = pytest.mark.both_databases

@@ -24,9 +24,9 @@ import pandas as pd
 import pytest
 from imitation.data import huggingface_utils, serialize, types
 
-from app.demo_files import Demonstration
-from app.exports import TASK_DESCRIPTIONS, export_imitation, export_lerobot, zip_directory
-from app.imports import UploadError, UploadLimits, extract_zip_safely, read_upload
+from app.library.demo_files import Demonstration
+from app.library.exports import TASK_DESCRIPTIONS, export_imitation, export_lerobot, zip_directory
+from app.library.imports import UploadError, UploadLimits, extract_zip_safely, read_upload
 from app.models import Demo, Tag
 from robot.envs.dolly_in import DollyInEnv
 from robot.evaluation import run_episode
@@ -577,9 +577,9 @@ def test_exports_and_imports_never_load_torch(tmp_path: Path) -> None:
 import sys
 from pathlib import Path
 import numpy as np
-from app.demo_files import Demonstration
-from app.exports import export_imitation, export_lerobot, zip_directory
-from app.imports import UploadLimits, read_upload
+from app.library.demo_files import Demonstration
+from app.library.exports import export_imitation, export_lerobot, zip_directory
+from app.library.imports import UploadLimits, read_upload
 from app.models import Demo
 obs = np.zeros((4, 8), dtype=np.float32)
 take = Demonstration(obs=obs, acts=np.zeros((3, 2)), rews=np.zeros(3), infos=[{{}}] * 3, terminal=True,

@@ -26,9 +26,9 @@ import uvicorn
 from sqlmodel import col, select
 
 from app.api.main import create_app
-from app.demo_files import Demonstration
-from app.exports import export_imitation, zip_directory
-from app.filters import DemoFilter
+from app.library.demo_files import Demonstration
+from app.library.exports import export_imitation, zip_directory
+from app.library.filters import DemoFilter
 from app.models import Demo, DemoSource, DemoStatus, DemoUpdate, Tag
 from app.studio import Studio
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.policies import READY_FRAMED_RATE, readiness
+from app.library.policies import READY_FRAMED_RATE, readiness
 
 
 def overall(**summary) -> dict:

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.demo_files import Demonstration
+from app.library.demo_files import Demonstration
+from app.library.outliers import find_outliers
+from app.library.quality import compute_quality
 from app.models import Demo, DemoSource
-from app.outliers import find_outliers
-from app.quality import compute_quality
 from app.studio import Studio
 
 

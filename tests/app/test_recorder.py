@@ -11,9 +11,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from app import demo_files
+from app.library import demo_files
+from app.library.recorder import Recorder, RecorderError
 from app.models import DemoStatus
-from app.recorder import Recorder, RecorderError
 from app.studio import Studio
 from robot.envs.dolly_in import DollyInEnv
 from robot.expert import ScriptedExpert
@@ -103,7 +103,7 @@ RECORD_THEN_HANG = textwrap.dedent(
     """
     import sys, time
     from app.core.config import Settings
-    from app.recorder import Recorder
+    from app.library.recorder import Recorder
     from app.studio import Studio
     from robot.envs.dolly_in import DollyInEnv
     from robot.expert import ScriptedExpert

@@ -21,7 +21,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from app.api.main import create_app
 from app.core.config import Settings
-from app.policies import PolicyRegistry
+from app.library.policies import PolicyRegistry
 from app.robots.hub import SERIES_FLUSH_S
 from app.robots.registry import RobotRegistry
 from app.robots.shadow import steps_for
@@ -54,14 +54,14 @@ def client(settings) -> Iterator[LoopbackClient]:
 
 
 READY_METRICS = {"overall": {"framed_rate": 0.95, "success_rate": 1.0, "mean_return": 40.0}}
-"""An evaluation that makes a policy ready to deploy (framed at least 90%: app.policies)."""
+"""An evaluation that makes a policy ready to deploy (framed at least 90%: app.library.policies)."""
 
 
 @pytest.fixture
 def add_policy(client, onnx_file) -> Callable[..., int]:
     """Register a policy with its ONNX file and contract, as a training job would; ready to
     deploy unless `metrics` say otherwise."""
-    from app.storage import sha256_of_file
+    from app.core.storage import sha256_of_file
     from worker.export import make_contract, write_contract
 
     def add(task: str = "base", metrics: dict[str, Any] = READY_METRICS) -> int:

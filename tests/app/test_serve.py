@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from app.filters import DemoFilter
+from app.library.filters import DemoFilter
 from tests.test_cli import DOLLY
 
 

@@ -19,13 +19,13 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from app import demo_files
+from app.library import demo_files
 from app.core.config import Settings
-from app.demo_files import Demonstration
+from app.core.storage import LocalStorage, S3Storage, Storage, StorageKeyError, storage_from_settings
+from app.library.demo_files import Demonstration
+from app.library.recorder import Recorder
 from app.models import DemoSource, DemoStatus
-from app.recorder import Recorder
 from app.robots.runs import RunStore
-from app.storage import LocalStorage, S3Storage, Storage, StorageKeyError, storage_from_settings
 from app.studio import Studio
 from tests.app.conftest import api_on
 from tests.s3 import s3_bucket, s3_client, s3_endpoint  # noqa: F401 (fixtures, taken as parameters below)

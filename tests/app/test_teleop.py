@@ -12,10 +12,10 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
-from app import demo_files
+from app.library import demo_files
 from app.api.main import create_app
 from app.core.config import Settings
-from app.library import NotFoundError
+from app.library.demos import NotFoundError
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping, apply_deadzone, rate_limited, target_action
 from app.teleop.session import FRAME_HEIGHT, FRAME_WIDTH, SessionError, TeleopSession

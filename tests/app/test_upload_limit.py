@@ -20,8 +20,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-from app.demo_files import Demonstration
-from app.exports import export_imitation, zip_directory
+from app.library.demo_files import Demonstration
+from app.library.exports import export_imitation, zip_directory
 from app.models import Demo
 from tests.app.test_serve import free_port, http
 from tests.test_graceful_stop import Output, start_dolly, wait_until

@@ -9,7 +9,7 @@ import pytest
 
 from app.teleop import protocol as p
 from app.teleop.session import TeleopSession
-from app.viewer import StudioViewer
+from app.viewer.server import StudioViewer
 from tests.app.test_serve import free_port
 
 
@@ -58,7 +58,7 @@ def test_the_robot_and_its_frustum_follow_the_teleop_session(studio, viewer):
 
 
 def test_a_policys_rollouts_are_drawn_from_its_stored_onnx_file(client, studio, viewer):
-    from app.storage import sha256_of_file
+    from app.core.storage import sha256_of_file
     from tests.robot.agent.conftest import export_policy_folder
 
     studio.viewer = viewer

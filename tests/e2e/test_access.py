@@ -215,7 +215,7 @@ def make_library(data_dir: Path, take_dir: Path) -> tuple[dict[str, int], bytes]
     """Demos to attack (saved, trashed, two interrupted takes) written on the studio's own
     database, and a valid import zip; returns their ids and the zip."""
     from app.core.config import Settings
-    from app.exports import export_imitation, zip_directory
+    from app.library.exports import export_imitation, zip_directory
     from app.models import Demo, DemoSource
     from app.studio import Studio as Services
     from tests.app.conftest import record_expert

@@ -47,7 +47,7 @@ def as_a_worker(studio: Studio, job_id: int, act: Any) -> None:
     """Claim the (only queued) job as a worker does, then `act(queue)` on it."""
     from app.core.config import Settings
     from app.core.db import Database
-    from app.job_queue import JobQueue
+    from app.jobs.queue import JobQueue
 
     db = Database(Settings(data_dir=studio.data_dir), upgrade=False)
     try:
@@ -120,7 +120,7 @@ def test_a_failed_job_says_one_sentence_and_keeps_its_traceback_behind_details(p
     """A job queued behind the API's checks with 100 steps fails as it would in the worker."""
     from playwright.sync_api import expect
 
-    from worker.config import TrainConfig
+    from app.jobs.config import TrainConfig
 
     job_id = queue_job(studio_up)
 

@@ -30,7 +30,7 @@ ROBOT = "e2e-rosie"
 
 
 READY_METRICS = {"overall": {"framed_rate": 0.95, "success_rate": 1.0, "mean_return": 40.0}}
-"""An evaluation that makes a policy ready to deploy (framed at least 90%: app.policies)."""
+"""An evaluation that makes a policy ready to deploy (framed at least 90%: app.library.policies)."""
 
 
 def register_policy(data_dir: Path, task: str = "base", metrics: dict[str, Any] = READY_METRICS) -> int:
@@ -39,8 +39,8 @@ def register_policy(data_dir: Path, task: str = "base", metrics: dict[str, Any] 
     metrics (an evaluation it never had) make it ready to deploy unless told otherwise."""
     from app.core.config import Settings
     from app.core.db import Database
-    from app.policies import PolicyRegistry
-    from app.storage import sha256_of_file
+    from app.core.storage import sha256_of_file
+    from app.library.policies import PolicyRegistry
     from tests.robot.agent.conftest import export_policy_folder
 
     db = Database(Settings(data_dir=data_dir), upgrade=False)

@@ -15,9 +15,9 @@ import pytest
 
 from app.api.main import create_app
 from app.core.config import Settings
-from app.datasets import DatasetCreate
-from app.filters import DemoFilter
-from app.seeding import seed_demos
+from app.library.datasets import DatasetCreate
+from app.library.filters import DemoFilter
+from app.library.seeding import seed_demos
 from tests.loopback import LoopbackClient
 from tests.test_cli import DOLLY
 
@@ -153,7 +153,7 @@ def finished(job: dict) -> bool:
 def paper_demos(tmp_path_factory) -> dict[str, list]:
     """The 25 high-diversity demos per task that `dolly experiment paper` records."""
     from app.core.config import Settings
-    from app.seeding import seed_demos
+    from app.library.seeding import seed_demos
     from app.studio import Studio
     from worker.experiments import DIVERSITY_LEVELS, level_seed
 

@@ -8,13 +8,13 @@ import pytest
 from pydantic import ValidationError
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
+from app.jobs.config import EvalConfig, TrainConfig, validate_train_config
 from robot.envs.dolly_in import DollyInEnv
 from robot.envs.vec_env import BatchedDollyInVecEnv
 from robot.evaluation import run_episode, run_episodes
 from robot.expert import ScriptedExpert
 from worker.algorithms.common import make_venv
 from worker.algorithms.horizon import ShotEndIsTruncation, ShotEndIsTruncationVec
-from worker.config import EvalConfig, TrainConfig, validate_train_config
 from worker.evaluation import evaluate, evaluation_plan, sb3_policy_callable
 
 

@@ -17,7 +17,7 @@ import pytest
 
 from app.core.config import Settings
 from app.core.db import is_disconnect
-from app.job_queue import JobQueue
+from app.jobs.queue import JobQueue
 from app.models import JobKind
 from app.studio import Studio
 from tests.postgres import PostgresServer

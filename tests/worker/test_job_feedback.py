@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.job_queue import JobQueue
+from app.jobs.queue import JobQueue
 from app.models import JobKind
 from app.studio import Studio
 from tests.worker.conftest import TINY, finished, wait_for_job
@@ -34,8 +34,8 @@ def test_budgets_too_small_to_train_are_refused_with_their_minimum(api, library_
 def test_a_failure_is_one_sentence_whatever_the_exception():
     from pydantic import ValidationError
 
-    from app.job_queue import failure_sentence
-    from worker.config import validate_train_config
+    from app.jobs.config import validate_train_config
+    from app.jobs.queue import failure_sentence
 
     with pytest.raises(ValidationError) as refused:
         validate_train_config({"algo": "ppo", "task": "base", "total_timesteps": 100})
@@ -48,8 +48,8 @@ def test_a_failure_is_one_sentence_whatever_the_exception():
 
 
 def test_progress_reports_nothing_before_training_has_a_model(tmp_path):
+    from app.jobs.config import TrainConfig
     from worker.algorithms.common import ProgressCallback
-    from worker.config import TrainConfig
     from worker.context import JobContext
 
     config = TrainConfig(algo="ppo", task="base")

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from app.jobs import JobRequest, train_config
-from worker.config import TRAIN_PRESETS, TrainConfig
+from app.jobs.config import TRAIN_PRESETS, TrainConfig
+from app.jobs.submit import JobRequest, train_config
 from worker.experiments import ExperimentConfig, queue_runs
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
@@ -57,7 +57,7 @@ def test_an_experiment_with_a_preset_queues_the_buttons_jobs(tmp_path):
 
         versions = prepare_library(studio, config)
         runs, _ = queue_runs(studio, config, versions)
-        from app.job_queue import JobQueue
+        from app.jobs.queue import JobQueue
 
         queue = JobQueue(studio.db)
         by_label = {run.label: TrainConfig.from_json(queue.get(run.job_id).config) for run in runs}

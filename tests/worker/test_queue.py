@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from app.job_queue import JobConflictError, JobQueue
+from app.jobs.queue import JobConflictError, JobQueue
 from app.models import JobKind
 
 pytestmark = pytest.mark.both_databases  # SQLite and PostgreSQL

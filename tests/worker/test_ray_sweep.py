@@ -19,9 +19,9 @@ from typing import Any
 import pytest
 
 from app.core.config import Settings
-from app.job_queue import JobQueue
-from app.jobs import JobRequest, submit_job
-from app.policies import PolicyRegistry
+from app.jobs.queue import JobQueue
+from app.jobs.submit import JobRequest, submit_job
+from app.library.policies import PolicyRegistry
 from app.studio import Studio
 from tests.test_cli import dolly
 from tests.worker.conftest import TINY

@@ -5,11 +5,11 @@ from __future__ import annotations
 import pytest
 import torch
 
+from app.jobs.config import BCConfig, PPOConfig, SelectionConfig, TrainConfig
 from robot.envs.vec_env import BatchedDollyInVecEnv
 from worker.algorithms.bc import make_bc
 from worker.algorithms.ppo import make_ppo
 from worker.algorithms.selection import BEST_POLICY_FILE, BestPolicySelection
-from worker.config import BCConfig, PPOConfig, SelectionConfig, TrainConfig
 from worker.evaluation import evaluate, sb3_policy_callable
 
 

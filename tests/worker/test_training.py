@@ -71,9 +71,9 @@ def test_bc_from_expert_demos_beats_a_random_policy_by_a_clear_margin(demo_libra
     """
     import torch
 
+    from app.jobs.config import BCConfig, EvalConfig
     from app.studio import Studio
     from worker.algorithms.bc import make_bc, make_policy
-    from worker.config import BCConfig, EvalConfig
     from worker.evaluation import evaluate, sb3_policy_callable
 
     studio = Studio(demo_library.settings)

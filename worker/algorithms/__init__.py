@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from app.jobs.config import TrainConfig
 from worker.algorithms.base import Learner
-from worker.config import TrainConfig
 from worker.context import JobContext
 
 

@@ -12,9 +12,9 @@ from imitation.data import rollout
 from imitation.util import logger as imitation_logger
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 
+from app.jobs.config import BCConfig
 from worker.algorithms.base import Learner
 from worker.algorithms.common import read_state
-from worker.config import BCConfig
 
 QUICK_EVAL_EPISODES = 3
 """Episodes of the handcrafted reward behind each learning-curve point of BC."""

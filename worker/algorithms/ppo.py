@@ -5,8 +5,8 @@ from __future__ import annotations
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
+from app.jobs.config import PPOConfig, rollout_steps
 from worker.algorithms.base import SB3Learner
-from worker.config import PPOConfig, rollout_steps
 
 
 def make_ppo(venv: VecEnv, ppo: PPOConfig, seed: int) -> PPO:

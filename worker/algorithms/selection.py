@@ -18,7 +18,7 @@ from typing import Any
 import torch
 from stable_baselines3.common.policies import BasePolicy
 
-from worker.config import EvalConfig, TrainConfig
+from app.jobs.config import EvalConfig, TrainConfig
 
 BEST_POLICY_FILE = "best_policy.pt"
 SCORE_KEYS = ("framed_rate", "success_rate", "mean_return")

@@ -11,7 +11,7 @@ from fastapi.responses import FileResponse, Response
 from app.api.deps import StudioDep
 from app.api.error_responses import STORAGE_FAILED, conflict, not_found
 from app.api.stored_files import stored_file_response
-from app.datasets import DatasetChange, DatasetCreate, DatasetWithSelection
+from app.library.datasets import DatasetChange, DatasetCreate, DatasetWithSelection
 from app.models import MAX_ROW_ID, DatasetList, DatasetPublic, DatasetVersion, DatasetVersionPublic
 
 router = APIRouter(prefix="/datasets", tags=["datasets"])

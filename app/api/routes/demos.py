@@ -12,7 +12,8 @@ from pydantic import BaseModel, Field, StringConstraints
 from app.api.deps import AdminOnly, StudioDep
 from app.api.error_responses import STORAGE_FAILED, conflict, not_found
 from app.api.stored_files import stored_file_response
-from app.filters import SORT_FIELDS, DemoFilter
+from app.core.storage import StorageKeyError
+from app.library.filters import SORT_FIELDS, DemoFilter
 from app.models import (
     MAX_ROW_ID,
     TAG_MAX_LENGTH,
@@ -24,7 +25,6 @@ from app.models import (
     DemoPublic,
     DemoUpdate,
 )
-from app.storage import StorageKeyError
 
 router = APIRouter(prefix="/demos", tags=["demos"])
 
@@ -113,7 +113,7 @@ async def import_demos(
     the zip is read from its spooled file, never copied whole into memory."""
     from starlette.concurrency import run_in_threadpool
 
-    from app.imports import UploadError
+    from app.library.imports import UploadError
 
     if file.size is not None and file.size > studio.settings.max_upload_bytes:
         raise HTTPException(status.HTTP_413_CONTENT_TOO_LARGE, f"upload over {studio.settings.max_upload_mb} MB")

@@ -13,8 +13,8 @@ from pydantic import BaseModel
 
 from app.api.deps import StudioDep
 from app.api.error_responses import conflict, not_found
-from app.job_queue import JobConflictError, JobNotFoundError, JobQueue
-from app.jobs import JobRequest, submit_job
+from app.jobs.queue import JobConflictError, JobNotFoundError, JobQueue
+from app.jobs.submit import JobRequest, submit_job
 from app.models import MAX_ROW_ID, Job, JobPhase
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])

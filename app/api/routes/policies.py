@@ -11,11 +11,11 @@ from pydantic import BaseModel
 
 from app.api.deps import AdminOnly, StudioDep
 from app.api.stored_files import stored_file_response
+from app.core.storage import StorageKeyError
+from app.library.policies import PolicyNotFoundError, readiness
 from app.models import Policy
-from app.policies import PolicyNotFoundError, readiness
 from app.robots.runs import RunStore
-from app.sim2real import RunRecord, Sim2RealReport, make_report, to_markdown
-from app.storage import StorageKeyError
+from app.robots.sim2real import RunRecord, Sim2RealReport, make_report, to_markdown
 
 router = APIRouter(prefix="/policies", tags=["policies"])
 
@@ -37,7 +37,7 @@ class PolicyPublic(BaseModel):
     artifacts: dict[str, Any]
     created_at: datetime
     ready: bool
-    """Ready to deploy: evaluated, and framing at least `app.policies.READY_FRAMED_RATE` (90%)
+    """Ready to deploy: evaluated, and framing at least `app.library.policies.READY_FRAMED_RATE` (90%)
     of its evaluation shots. Deploying one that is not needs `force` (POST /api/robots/{id}/deploy)."""
     readiness: str
     """Why it is not ready ("frames 40% of evaluation shots, below 90%", "not evaluated",

@@ -24,12 +24,12 @@ from app.api.deps import AdminOnly, HubDep, bearer_token
 from app.api.error_responses import conflict
 from app.api.routes.runs import RunPublic, public_run
 from app.api.stored_files import stored_file_response
+from app.core.storage import StorageKeyError
+from app.library.policies import PolicyNotFoundError
 from app.models import Robot, RobotBackend
-from app.policies import PolicyNotFoundError
 from app.robots.campaign import DEFAULT_RANDOM_RUNS, DEFAULT_RUNS_PER_START, Campaign, CampaignPlan
 from app.robots.hub import RobotHub, RunRequest
 from app.robots.registry import RobotNotFoundError
-from app.storage import StorageKeyError
 from robot.agent import protocol as p
 
 router = APIRouter(prefix="/robots", tags=["robots"])

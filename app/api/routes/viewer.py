@@ -82,9 +82,9 @@ def select_demos(studio: StudioDep, selection: ViewerSelection) -> ViewerInfo:
 )
 def show_rollouts(studio: StudioDep, request: RolloutRequest) -> ViewerRollouts:
     """Run a policy (its ONNX file) from each start in the simulator and draw the paths."""
-    from app.policies import PolicyNotFoundError
-    from app.rollouts import roll_out
-    from app.storage import StorageKeyError
+    from app.core.storage import StorageKeyError
+    from app.library.policies import PolicyNotFoundError
+    from app.viewer.rollouts import roll_out
     from robot.starts import validate_start_spec
 
     viewer = studio.viewer

@@ -1826,7 +1826,7 @@ export interface components {
         };
         /**
          * OutlierPeers
-         * @description What a demo's outlier verdict compared it with (`app.outliers`): the saved demos, not
+         * @description What a demo's outlier verdict compared it with (`app.library.outliers`): the saved demos, not
          *     in the trash, of its task and source, and of its operator when operators are compared
          *     apart (`DOLLY_OUTLIERS_BY_OPERATOR`).
          */

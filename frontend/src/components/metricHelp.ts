@@ -26,7 +26,7 @@ export function exportHelp(maxAbsError: number | null): string {
   );
 }
 
-/** SRCC as the sim-to-real report computes it (app/sim2real.py, `srcc`). */
+/** SRCC as the sim-to-real report computes it (app/robots/sim2real.py, `srcc`). */
 export const SRCC_HELP =
   "SRCC, the correlation (Pearson's) of each run's sim and real step-by-step values: 1 when the real " +
   "robot's values rise and fall together with its sim twin's, 0 when they are unrelated, " +

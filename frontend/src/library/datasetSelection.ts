@@ -1,5 +1,5 @@
 // What of a Library selection goes into a dataset, and the words that say so. The server
-// decides (`leave_out` in app/datasets.py); this mirrors its rule so that the bulk bar can
+// decides (`leave_out` in app/library/datasets.py); this mirrors its rule so that the bulk bar can
 // say before the click what will be left out, and words the server's answer after it.
 import type { DatasetWithSelection, Demo, LeftOutReason } from "../api/types";
 

@@ -1,6 +1,6 @@
 // The outlier verdict in words, saying what a take was compared with: the server judges a
 // take only against the saved takes of its task and source (a person's against people's,
-// never against the scripted expert's), see app/outliers.py.
+// never against the scripted expert's), see app/library/outliers.py.
 import type { Demo, OutlierPeers } from "../api/types";
 
 const SOURCE_WORDS: Record<string, string> = {

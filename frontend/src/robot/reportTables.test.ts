@@ -7,7 +7,7 @@ const cell = (error: number | null) => ({ error, relative_pct: error === null ? 
 const count = (framed: number, runs: number) => ({ runs, framed, rate: runs === 0 ? null : framed / runs });
 const NONE_FRAMED = { real: count(0, 0), sim: count(0, 0) };
 
-/** A report as app/sim2real.py makes it: runs from the centre start only. */
+/** A report as app/robots/sim2real.py makes it: runs from the centre start only. */
 const REPORT: Sim2RealReport = {
   policy_id: 3,
   robot_id: null,
@@ -42,7 +42,7 @@ describe("tableII", () => {
     expect(table.rows[0]?.slice(0, 4)).toEqual(["Left (P1)", "0", MISSING, MISSING]);
   });
 
-  it("explains SRCC as the Pearson correlation that app/sim2real.py computes", () => {
+  it("explains SRCC as the Pearson correlation that app/robots/sim2real.py computes", () => {
     const table = tableII(REPORT);
     expect(table.paper).toBe("Table II");
     expect(table.caption).toContain("the correlation (Pearson's)");

@@ -1,4 +1,4 @@
-// The sim-to-real report (GET /api/policies/{id}/sim2real, app/sim2real.py) as the paper's
+// The sim-to-real report (GET /api/policies/{id}/sim2real, app/robots/sim2real.py) as the paper's
 // Tables II-V, cell by cell. The cells are the server's Markdown's (`to_markdown`), so the
 // page and the downloaded tables hold the same numbers; the page's titles and captions say
 // in plain words what each table shows, the paper's table number beside them.

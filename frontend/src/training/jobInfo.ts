@@ -1,5 +1,5 @@
 // What the table shows of a job, read from its stored config (free-form JSON in the
-// spec: worker.config.TrainConfig for train jobs, a smaller dict for eval jobs).
+// spec: app.jobs.config.TrainConfig for train jobs, a smaller dict for eval jobs).
 import type { Job } from "../api/types";
 
 export interface JobInfo {

@@ -2,7 +2,7 @@
 // `overall` and `by_start[group]` hold worker.evaluation's summaries, `warm_start` the
 // BC warm start's own (GAIL), `selection` which checkpoint the run kept. Anything missing or of the wrong type reads as null (a
 // policy evaluated by an older worker, say: it has no `framed_rate`). Whether a policy is
-// ready to deploy is the server's word (PolicyPublic.ready and .readiness, app.policies).
+// ready to deploy is the server's word (PolicyPublic.ready and .readiness, app.library.policies).
 import type { Policy } from "../api/types";
 
 export const START_GROUPS = ["left", "centre", "right", "random"] as const;

@@ -18,7 +18,7 @@ import uvicorn
 
 from app.api.main import create_app
 from app.core.config import Settings
-from app.policies import PolicyRegistry
+from app.library.policies import PolicyRegistry
 from robot.agent.agent import Agent, AgentOptions, TokenRefusedError
 from robot.agent.safety import SafetyLimits
 from robot.agent.twin import TwinRobot
@@ -85,14 +85,14 @@ def studio(tmp_path) -> Iterator[StudioServer]:
 
 def add_policy(studio: StudioServer, folder: Path, task: str = "base") -> int:
     """Register an exported policy in the studio's registry, as a training job does."""
-    from app.storage import sha256_of_file
+    from app.core.storage import sha256_of_file
     from app.studio import Studio
     from worker.export import make_contract, write_contract
 
     local = Studio(Settings(data_dir=studio.data_dir))
     try:
         registry = PolicyRegistry(local.db)
-        # Metrics that make it ready to deploy (framed at least 90%: app.policies.readiness).
+        # Metrics that make it ready to deploy (framed at least 90%: app.library.policies.readiness).
         policy = registry.create(algo="ppo", task=task, metrics={"overall": {"framed_rate": 1.0}})
         assert policy.id is not None
         target = registry.folder(policy.id)

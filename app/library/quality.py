@@ -1,6 +1,6 @@
 """Quality metrics of a demonstration, computed on save from the demo file alone.
 
-Whether a demo is an outlier among the others of its task is `app.outliers`' job.
+Whether a demo is an outlier among the others of its task is `app.library.outliers`' job.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from app.demo_files import Demonstration
+from app.library.demo_files import Demonstration
 from app.models import DemoQuality
 from robot.config import FramingTargets, TaskConfig
 from robot.metrics import mean_squared_jerk

@@ -16,7 +16,7 @@ operator's raw input per step. The format (`docs/data.md`):
 | `meta` | uint8 (bytes) | UTF-8 JSON object: format version, task, start, operator, input fields |
 
 Loaded with `allow_pickle=False`: nothing in a demo file can run code. The library
-stores them through `app.storage` (key `demos/demo-<id>.npz`): in a folder they are
+stores them through `app.core.storage` (key `demos/demo-<id>.npz`): in a folder they are
 written to a temporary name in the same folder, fsynced, renamed over the target and
 the folder fsynced, so a crash leaves either the old file or the new one, never half;
 in an S3 store each write is a single PUT.
@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from app.storage import write_file_atomically
+from app.core.storage import write_file_atomically
 
 FORMAT_VERSION = 1
 ARRAY_KEYS = ("obs", "acts", "rews", "terminal", "timestamps", "operator_input")

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from app.demo_files import Demonstration
-from app.library import DemoLibrary
+from app.library.demo_files import Demonstration
+from app.library.demos import DemoLibrary
 from app.models import Demo, DemoSource
 from robot.spaces import ACTION_FIELDS
 

@@ -34,7 +34,7 @@ import datasets
 import numpy as np
 import pyarrow as pa
 
-from app.demo_files import DemoFileError, Demonstration
+from app.library.demo_files import DemoFileError, Demonstration
 from robot.spaces import ACTION_FIELDS, OBSERVATION_FIELDS, TASKS, observation_bounds
 
 MIB = 1024 * 1024

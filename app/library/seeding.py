@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from app.library import DemoLibrary
+from app.library.demos import DemoLibrary
+from app.library.recorder import Recorder
 from app.models import Demo, DemoSource
-from app.recorder import Recorder
 from robot.spaces import ACTION_FIELDS
 from robot.starts import DIVERSITY_LEVELS
 

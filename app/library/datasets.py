@@ -25,8 +25,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from sqlmodel import Session, col, func, select
 
 from app.core.db import Database
-from app.filters import DemoFilter
-from app.library import ConflictError, DemoLibrary, NotFoundError
+from app.library.demos import ConflictError, DemoLibrary, NotFoundError
+from app.library.filters import DemoFilter
 from app.models import Dataset, DatasetPublic, DatasetVersion, Demo, DemoStatus
 
 MAX_DEMOS_PER_VERSION = 100_000
@@ -391,7 +391,7 @@ class DatasetStore:
     # -- exports ----------------------------------------------------------------------------
     def export_dir(self, version: DatasetVersion, export_format: str, out_dir: Path) -> Path:
         """Write the version to `out_dir` as an imitation or LeRobot dataset folder."""
-        from app import exports
+        from app.library import exports
 
         items = [(demo, self.library.load(demo)) for demo in self.demos_of(version)]
         if export_format == "imitation":
@@ -403,7 +403,7 @@ class DatasetStore:
     def export_zip(self, version: DatasetVersion, export_format: str) -> str:
         """The storage key of a zip of the export (`exports/version-...zip`), made on first ask
         and cached: versions never change, so neither do their exports."""
-        from app import exports
+        from app.library import exports
 
         key = f"exports/version-{version.id}-{export_format}-{version.content_hash[:16]}.zip"
         storage = self.library.storage

@@ -14,7 +14,7 @@ Invariants a user relies on:
   second; if its process dies, `recover_interrupted` turns it into `incomplete`, which
   the user can keep or discard.
 
-Files go through the studio's storage (`app.storage`): key `demos/demo-<id>.npz`, and
+Files go through the studio's storage (`app.core.storage`): key `demos/demo-<id>.npz`, and
 `demos/demo-<id>.partial.npz` while recording; the row's `file_path` is that key.
 """
 
@@ -33,10 +33,12 @@ from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.sql import Executable
 from sqlmodel import Session, SQLModel, col, select
 
-from app import demo_files, outliers
+from app.library import demo_files, outliers
 from app.core.db import Database
-from app.demo_files import Demonstration
-from app.filters import DemoFilter, combine, order_by
+from app.core.storage import Storage, StorageError, storage_from_settings
+from app.library.demo_files import Demonstration
+from app.library.filters import DemoFilter, combine, order_by
+from app.library.quality import compute_quality
 from app.models import (
     TAGS_PER_DEMO_MAX,
     DatasetVersion,
@@ -50,8 +52,6 @@ from app.models import (
     Tag,
     utc_now,
 )
-from app.quality import compute_quality
-from app.storage import Storage, StorageError, storage_from_settings
 
 log = logging.getLogger("dolly.library")
 
@@ -306,7 +306,7 @@ class DemoLibrary:
         way (a `StorageError`, say), the demos saved so far are removed again, so a failed
         import leaves no row and no file.
         """
-        from app.imports import UploadLimits, read_upload
+        from app.library.imports import UploadLimits, read_upload
 
         limits = UploadLimits(max_bytes=self.db.settings.max_upload_bytes)
         try:
@@ -583,7 +583,7 @@ class DemoLibrary:
         return self.db.settings.outliers_by_operator
 
     def refresh_outliers(self, task: str) -> None:
-        """Judge every saved, untrashed demo of `task` against its peers (`app.outliers`)."""
+        """Judge every saved, untrashed demo of `task` against its peers (`app.library.outliers`)."""
         with self.db.engine.begin() as connection:
             outliers.refresh_outliers(connection, task, self.outliers_by_operator)
 

@@ -27,7 +27,7 @@ from robot.config import TaskConfig
 from robot.starts import START_POSITIONS, pose_on_arc
 
 if TYPE_CHECKING:
-    from app.demo_files import Demonstration
+    from app.library.demo_files import Demonstration
     from app.models import Demo
     from app.teleop.session import TeleopSession
 

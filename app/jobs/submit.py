@@ -2,7 +2,7 @@
 
 Nothing is queued unless the config is complete and consistent. `JobRequest` itself
 checks every field of `config` against the job kind's config (a train job's against
-`worker.config.TrainConfig`, field by field, with its types and ranges; an evaluation's
+`app.jobs.config.TrainConfig`, field by field, with its types and ranges; an evaluation's
 against `EvalJobConfig`; an experiment's against `ExperimentJobConfig`), so that a bad
 field is a validation error naming it (`("config", "ppo", "learning_rate")`) before
 anything else runs. `submit_job` then checks what only the library knows: a dataset
@@ -27,13 +27,13 @@ from pydantic import (
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from app.job_queue import JobQueue
-from app.library import ConflictError, NotFoundError
+from app.jobs.config import DEMO_ALGOS, MAX_TIMESTEPS, TRAIN_PRESETS, EvalConfig, TrainConfig
+from app.jobs.config import validate_train_config as _validate_train_config
+from app.jobs.queue import JobQueue
+from app.library.demos import ConflictError, NotFoundError
+from app.library.policies import PolicyNotFoundError
 from app.models import MAX_ROW_ID, Job, JobKind
-from app.policies import PolicyNotFoundError
 from app.studio import Studio
-from worker.config import DEMO_ALGOS, MAX_TIMESTEPS, TRAIN_PRESETS, EvalConfig, TrainConfig
-from worker.config import validate_train_config as _validate_train_config
 
 CONFIG_MAX_BYTES = 64 * 1024
 """A job's `config` as JSON: the largest real one (an experiment's overrides) is under 2 KiB."""
@@ -54,7 +54,7 @@ class JobRequest(BaseModel):
     both in both tasks (docs/results.md)."""
     config: dict[str, Any] = Field(default_factory=dict)
     """The kind's config, at most 64 KiB of JSON. train: any other field of
-    worker.config.TrainConfig (nested ones as objects); eval: `eval`, `dynamics`,
+    app.jobs.config.TrainConfig (nested ones as objects); eval: `eval`, `dynamics`,
     `operator`; experiment: the fields of worker.experiments.ExperimentConfig."""
     policy_id: int | None = Field(default=None, ge=1, le=MAX_ROW_ID)
     """For kind eval: the policy to evaluate (none: the scripted expert of `task`)."""

@@ -24,8 +24,8 @@ import numpy as np
 from sqlalchemy import insert, text
 
 from app.core.config import Settings
-from app.demo_files import Demonstration
-from app.filters import DemoFilter
+from app.library.demo_files import Demonstration
+from app.library.filters import DemoFilter
 from app.models import Demo, DemoSource, DemoStatus, DemoTagLink, Tag
 from app.studio import Studio
 

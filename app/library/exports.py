@@ -32,7 +32,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from app.demo_files import Demonstration
+from app.library.demo_files import Demonstration
 from app.models import Demo
 from robot.spaces import ACTION_FIELDS, OBSERVATION_FIELDS, validate_task
 

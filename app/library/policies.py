@@ -1,7 +1,7 @@
 """The policy registry: a row per trained policy, and its artifacts (data layer: the
 worker writes them, the server reads them).
 
-Artifacts live in the studio's storage (`app.storage`) under
+Artifacts live in the studio's storage (`app.core.storage`) under
 `policies/policy-<id>/`: `model.zip` (SB3), `policy.onnx` (deterministic action, see
 `worker.export`), `contract.json`. The row holds the metrics and each file's name and
 sha256 (`artifacts`: `{"onnx": {"file": "policy.onnx", "sha256": ...}, ...}`).
@@ -22,8 +22,8 @@ from typing import Any, NamedTuple
 from sqlmodel import col, select
 
 from app.core.db import Database
+from app.core.storage import Storage, sha256_of_file, storage_from_settings
 from app.models import Policy
-from app.storage import Storage, sha256_of_file, storage_from_settings
 
 READY_FRAMED_RATE = 0.9
 """A policy is ready when its evaluation frames at least this fraction of its shots
