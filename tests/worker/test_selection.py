@@ -14,11 +14,11 @@ from worker.evaluation import evaluate, sb3_policy_callable
 
 
 @pytest.fixture(scope="module")
-def framing_policy(paper_demos):
+def framing_policy(paper_demos, tmp_path_factory):
     """A policy that frames Full's shots: the GAIL default's BC warm start (10 epochs)."""
     venv = BatchedDollyInVecEnv(2, task="full")
     model = make_ppo(venv, PPOConfig(), seed=0)
-    make_bc(model.policy, paper_demos["full"], BCConfig(), seed=0).train(
+    make_bc(model.policy, paper_demos["full"], BCConfig(), seed=0, log_dir=tmp_path_factory.mktemp("bc")).train(
         n_epochs=10, progress_bar=False, log_interval=10**9
     )
     venv.close()

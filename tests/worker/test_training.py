@@ -84,7 +84,8 @@ def test_bc_from_expert_demos_beats_a_random_policy_by_a_clear_margin(demo_libra
     torch.manual_seed(0)
     policy = make_policy(env.observation_space, env.action_space, (64, 64), 1e-3)
     config = BCConfig()
-    make_bc(policy, demos, config, seed=0).train(n_epochs=config.n_epochs, progress_bar=False, log_interval=10**9)
+    trainer = make_bc(policy, demos, config, seed=0, log_dir=tmp_path / "bc")
+    trainer.train(n_epochs=config.n_epochs, progress_bar=False, log_interval=10**9)
     plan = EvalConfig(episodes=20, per_canonical_start=4)
     learned = evaluate(lambda: sb3_policy_callable(policy), "base", plan)["overall"]
     rng = np.random.default_rng(0)
