@@ -1,1 +1,3 @@
-"""The Dolly Studio server: settings, data layer, REST and WebSocket API, teleop, 3D views, CLI."""
+"""The studio: its data layer (`core`, `library`, `jobs`, `models`, `studio`) and its server
+(`api`, `robots`, `teleop`, `viewer`, `security`, `launcher`). Imports `robot`, never `worker`.
+"""

@@ -67,7 +67,7 @@ def start_worker(settings: Settings) -> subprocess.Popen[bytes]:
     env = {**os.environ, "DOLLY_DATA_DIR": str(settings.data_dir)}
     if settings.database_url:
         env["DOLLY_DATABASE_URL"] = settings.database_url
-    return subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--name", "studio-worker"], env=env)
+    return subprocess.Popen([sys.executable, "-m", "dolly", "worker", "--name", "studio-worker"], env=env)
 
 
 TWIN_ROBOT_NAME = "twin"
@@ -84,7 +84,7 @@ def start_twin_agent(studio: object, settings: Settings) -> subprocess.Popen[byt
     env = {**os.environ, "DOLLY_AGENT_TOKEN": token}
     url = f"http://{settings.host}:{settings.port}"
     state_dir = settings.data_dir / "agent" / TWIN_ROBOT_NAME
-    command = [sys.executable, "-m", "app.cli", "agent", "--studio", url, "--name", TWIN_ROBOT_NAME]
+    command = [sys.executable, "-m", "dolly", "agent", "--studio", url, "--name", TWIN_ROBOT_NAME]
     return subprocess.Popen([*command, "--backend", "twin", "--state-dir", str(state_dir)], env=env)
 
 

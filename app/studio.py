@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 from app.core.config import Settings
 from app.core.db import Database
-from app.core.storage import storage_from_settings
+from app.core.storage_choice import storage_from_settings
 from app.library.datasets import DatasetStore
 from app.library.demos import DemoLibrary
 from app.library.policies import PolicyRegistry

@@ -1,5 +1,5 @@
-"""The filming robot, simulated or real: world, dynamics, framing sensors, the
-dolly-in gymnasium envs and the scripted expert.
+"""The filming robot, simulated or real: world, dynamics, framing sensors, the dolly-in
+gymnasium envs, the scripted expert and the robot agent. Imports nothing of ours.
 
 Importing `robot` registers `DollyIn-Base-v0` and `DollyIn-Full-v0` with gymnasium.
 """

@@ -19,7 +19,7 @@ import numpy as np
 from robot import ENV_IDS
 from robot.config import DYNAMICS_NAMES
 from robot.envs.dolly_in import DollyInEnv
-from robot.framing import SENSOR_NAMES
+from robot.framing_sensors import SENSOR_NAMES
 
 GOALS_STEPS_PER_S = {("kinematic", "analytic"): 10_000, ("bullet", "analytic"): 2_000}
 RENDER_SIZES = ((120, 80), (320, 240))

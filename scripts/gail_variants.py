@@ -28,9 +28,10 @@ from typing import Any
 
 def record_demos(task: str, count: int, path: Path) -> None:
     from app.core.config import Settings
+    from app.jobs.config import DIVERSITY_LEVELS
     from app.library.seeding import seed_demos
     from app.studio import Studio
-    from worker.experiments import DIVERSITY_LEVELS, level_seed
+    from worker.experiments import level_seed
 
     with tempfile.TemporaryDirectory(prefix="dolly-variants-") as folder:
         studio = Studio(Settings(data_dir=Path(folder) / "data"))

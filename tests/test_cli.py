@@ -184,3 +184,22 @@ def test_experiment_robustness_refuses_policy_ids_that_are_not_numbers(tmp_path)
     assert result.returncode == 2
     assert "--policies takes ids" in result.stderr
     assert not (tmp_path / "studio.db").exists()  # nothing was opened or made
+
+
+def test_the_command_has_every_part_s_commands():
+    """`dolly` is assembled from the robot's, the worker's and the studio's own commands."""
+    import argparse
+
+    from dolly.cli import build_parser
+
+    def subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+        (action,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        return dict(action.choices)
+
+    commands = subcommands(build_parser())
+    robot = {"sim", "tune-reward", "agent"}
+    worker = {"train", "worker"}
+    studio = {"serve", "up", "demos", "openapi", "users", "tokens", "login-link"}
+    assert set(commands) == robot | worker | studio | {"bench", "experiment"}
+    assert set(subcommands(commands["bench"])) == {"env", "library", "teleop", "train", "td3", "agent", "realtime"}
+    assert set(subcommands(commands["experiment"])) == {"paper", "robustness", "report", "sim2real"}

@@ -23,8 +23,8 @@ import yaml
 from sqlalchemy.engine import make_url
 
 from app.api.main import create_app
-from app.cli import build_parser
 from app.core.config import Settings
+from dolly.cli import build_parser
 from tests.loopback import LoopbackClient
 
 ROOT = Path(__file__).resolve().parents[1]

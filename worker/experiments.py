@@ -26,12 +26,13 @@ import json
 import subprocess
 import sys
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from app.jobs.config import DIVERSITY_LEVELS, ExperimentConfig
 from app.jobs.queue import JobQueue
 from app.jobs.submit import JobRequest, submit_job
 from app.library.datasets import DatasetCreate
@@ -39,45 +40,10 @@ from app.library.filters import DemoFilter
 from app.library.policies import PolicyRegistry
 from app.models import FINISHED_STATUSES, Job, JobKind, JobStatus
 from app.studio import Studio
+from worker.jobs import run_job
 
 if TYPE_CHECKING:
     from worker.ray_sweep import RaySweepConfig
-
-DIVERSITY_LEVELS = ("low", "moderate", "high")
-TABLE_ALGOS = ("gail", "ppo", "bc", "td3")
-
-
-@dataclass(frozen=True)
-class ExperimentConfig:
-    task: str = "base"
-    total_timesteps: int = 1_000_000
-    """Per run (the paper: 1M). BC trains for its epochs instead."""
-    seeds: int = 3
-    demos_per_level: int = 25
-    algos: tuple[str, ...] = TABLE_ALGOS
-    diversity: tuple[str, ...] = DIVERSITY_LEVELS
-    """GAIL's learning curves at these levels (Table I uses high)."""
-    eval_episodes: int = 100
-    train_overrides: dict[str, Any] = field(default_factory=dict)
-    """Any TrainConfig fields for every run (e.g. {"gail": {"bc_warm_start_epochs": 10}})."""
-    algo_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
-    """TrainConfig fields for one algorithm's runs only (e.g. {"td3": {"total_timesteps":
-    100_000}}: TD3's budget where the others run the preset's)."""
-    preset: str | None = None
-    """A one-click preset (app.jobs.config.TRAIN_PRESETS) for every run instead of
-    `total_timesteps`: the runs are then the jobs the Train page's button queues."""
-
-    def __post_init__(self) -> None:
-        from app.jobs.config import TRAIN_PRESETS
-
-        unknown = set(self.algo_overrides) - set(TABLE_ALGOS)
-        if unknown:
-            raise ValueError(f"algo_overrides for unknown algorithms {sorted(unknown)}")
-        if self.preset is not None:
-            if self.preset not in TRAIN_PRESETS:
-                raise ValueError(f"unknown preset {self.preset!r}; choose one of {', '.join(TRAIN_PRESETS)}")
-            steps = TRAIN_PRESETS[self.preset]["total_timesteps"]
-            object.__setattr__(self, "total_timesteps", steps)  # what the report says it ran
 
 
 @dataclass
@@ -163,7 +129,7 @@ def run_with_workers(data_dir: Path, workers: int) -> None:
     """Work the queue with `workers` worker processes until it is empty."""
     processes = [
         subprocess.Popen(
-            [sys.executable, "-m", "app.cli", "worker", "--exit-when-idle", "--name", f"experiment-{i}"],
+            [sys.executable, "-m", "dolly", "worker", "--exit-when-idle", "--name", f"experiment-{i}"],
             env={**_env(), "DOLLY_DATA_DIR": str(data_dir)},
         )
         for i in range(workers)
@@ -474,6 +440,14 @@ def run_paper_experiment(
             from worker.ray_sweep import disconnect
 
             disconnect()
+
+
+def run_any_job(job: Job, ctx: Any, studio: Studio, registry: PolicyRegistry) -> dict[str, Any]:
+    """What `dolly worker` runs: an experiment job here, a train or eval job as
+    `worker.jobs.run_job` does."""
+    if job.kind == JobKind.experiment.value:
+        return run_experiment_job(job, ctx, studio, registry)  # {"report": ..., "folder": ...}
+    return run_job(job, ctx, studio, registry)
 
 
 def run_experiment_job(job: Job, ctx: Any, studio: Studio, registry: PolicyRegistry) -> dict[str, Any]:

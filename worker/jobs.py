@@ -207,14 +207,12 @@ def _policy_file_globals() -> list[Any]:
 
 
 def run_job(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegistry) -> dict[str, Any]:
-    """Run `job`; returns what the queue records on success: `policy_id` and/or artifact entries."""
+    """Run a `train` or `eval` job; returns what the queue records on success: `policy_id`
+    and/or artifact entries. An `experiment` job runs workers of its own, so it is
+    `worker.experiments.run_any_job`'s (the worker command runs that)."""
     if job.kind == JobKind.train.value:
         return {"policy_id": run_train(job, ctx, studio, registry)}
     if job.kind == JobKind.eval.value:
         run_eval(job, ctx, registry)
         return {}
-    if job.kind == JobKind.experiment.value:
-        from worker.experiments import run_experiment_job
-
-        return run_experiment_job(job, ctx, studio, registry)  # {"report": ..., "folder": ...}
     raise ValueError(f"unknown job kind {job.kind!r}")

@@ -22,11 +22,14 @@ import signal
 import socket
 import sys
 import threading
+from collections.abc import Callable
 from types import FrameType
+from typing import Any
 
 from app.core.config import Settings
 from app.core.db import is_disconnect
 from app.jobs.queue import JobConflictError, JobQueue
+from app.library.policies import PolicyRegistry
 from app.models import Job
 from app.studio import Studio
 from worker.context import JobCancelledError, JobContext
@@ -45,6 +48,10 @@ STOP_DEADLINE_EXIT_STATUS = 1
 """The exit status of a worker that had to be cut short by `STOP_DEADLINE_S`."""
 
 
+JobHandler = Callable[[Job, JobContext, Studio, PolicyRegistry], dict[str, Any]]
+"""Runs one claimed job; returns what the queue records on success."""
+
+
 def default_worker_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
@@ -57,7 +64,10 @@ class Worker:
         heartbeat_s: float | None = None,
         poll_s: float = POLL_S,
         stale_after_s: float | None = None,
+        run_job: JobHandler | None = None,
     ) -> None:
+        self._run_job = run_job
+        """How a claimed job runs (`worker.jobs.run_job` unless given: train and eval jobs)."""
         self.studio = Studio(settings)
         self.queue = JobQueue(self.studio.db)
         self.registry = self.studio.policies
@@ -109,7 +119,11 @@ class Worker:
         return done
 
     def run_job(self, job: Job) -> None:
-        from worker.jobs import run_job
+        if self._run_job is None:
+            from worker.jobs import run_job as train_or_evaluate  # torch and the learners: once a job runs
+
+            self._run_job = train_or_evaluate
+        handler = self._run_job
 
         assert job.id is not None
         workdir = self.studio.settings.data_dir / "jobs" / f"job-{job.id:06d}"
@@ -126,7 +140,7 @@ class Worker:
             flush=True,
         )
         try:
-            outcome = run_job(job, ctx, self.studio, self.registry)
+            outcome = handler(job, ctx, self.studio, self.registry)
         except JobCancelledError:
             outcome = None
         except Exception as error:
@@ -229,9 +243,13 @@ class Worker:
 
 
 def run_worker(
-    settings: Settings, worker_id: str | None = None, max_jobs: int | None = None, exit_when_idle: bool = False
+    settings: Settings,
+    worker_id: str | None = None,
+    max_jobs: int | None = None,
+    exit_when_idle: bool = False,
+    run_job: JobHandler | None = None,
 ) -> int:
-    worker = Worker(settings, worker_id)
+    worker = Worker(settings, worker_id, run_job=run_job)
     worker.install_signal_handlers()
     print(f"worker {worker.worker_id} waiting for jobs (data in {settings.data_dir})", flush=True)
     try:

@@ -25,6 +25,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.core.storage_names import parse_storage_url
 from app.teleop.mapping import StickMapping
 
 DEFAULT_SECRET_KEY = "change-this-secret"
@@ -113,8 +114,6 @@ class Settings(BaseSettings):
 
     @model_validator(mode="after")
     def _check_storage(self) -> Settings:
-        from app.core.storage import parse_storage_url
-
         parse_storage_url(self.storage_url)  # an unknown scheme or a bad bucket: a clear error now
         if self.s3_endpoint_url is not None and not self.s3_endpoint_url.startswith(("http://", "https://")):
             raise ValueError(f"DOLLY_S3_ENDPOINT_URL must be an http:// or https:// URL, got {self.s3_endpoint_url!r}")

@@ -374,3 +374,40 @@ TRAIN_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"total_timesteps": 1_000_000},
 }
 """The UI's one-click presets (the paper's runs three seeds of these)."""
+
+
+# -- the paper's experiment as one job (worker.experiments runs it) ---------------------
+
+DIVERSITY_LEVELS = ("low", "moderate", "high")
+TABLE_ALGOS = ("gail", "ppo", "bc", "td3")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    task: str = "base"
+    total_timesteps: int = 1_000_000
+    """Per run (the paper: 1M). BC trains for its epochs instead."""
+    seeds: int = 3
+    demos_per_level: int = 25
+    algos: tuple[str, ...] = TABLE_ALGOS
+    diversity: tuple[str, ...] = DIVERSITY_LEVELS
+    """GAIL's learning curves at these levels (Table I uses high)."""
+    eval_episodes: int = 100
+    train_overrides: dict[str, Any] = field(default_factory=dict)
+    """Any TrainConfig fields for every run (e.g. {"gail": {"bc_warm_start_epochs": 10}})."""
+    algo_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """TrainConfig fields for one algorithm's runs only (e.g. {"td3": {"total_timesteps":
+    100_000}}: TD3's budget where the others run the preset's)."""
+    preset: str | None = None
+    """A one-click preset (`TRAIN_PRESETS`) for every run instead of
+    `total_timesteps`: the runs are then the jobs the Train page's button queues."""
+
+    def __post_init__(self) -> None:
+        unknown = set(self.algo_overrides) - set(TABLE_ALGOS)
+        if unknown:
+            raise ValueError(f"algo_overrides for unknown algorithms {sorted(unknown)}")
+        if self.preset is not None:
+            if self.preset not in TRAIN_PRESETS:
+                raise ValueError(f"unknown preset {self.preset!r}; choose one of {', '.join(TRAIN_PRESETS)}")
+            steps = TRAIN_PRESETS[self.preset]["total_timesteps"]
+            object.__setattr__(self, "total_timesteps", steps)  # what the report says it ran

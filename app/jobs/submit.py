@@ -27,7 +27,7 @@ from pydantic import (
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from app.jobs.config import DEMO_ALGOS, MAX_TIMESTEPS, TRAIN_PRESETS, EvalConfig, TrainConfig
+from app.jobs.config import DEMO_ALGOS, MAX_TIMESTEPS, TRAIN_PRESETS, EvalConfig, ExperimentConfig, TrainConfig
 from app.jobs.config import validate_train_config as _validate_train_config
 from app.jobs.queue import JobQueue
 from app.library.demos import ConflictError, NotFoundError
@@ -55,7 +55,7 @@ class JobRequest(BaseModel):
     config: dict[str, Any] = Field(default_factory=dict)
     """The kind's config, at most 64 KiB of JSON. train: any other field of
     app.jobs.config.TrainConfig (nested ones as objects); eval: `eval`, `dynamics`,
-    `operator`; experiment: the fields of worker.experiments.ExperimentConfig."""
+    `operator`; experiment: the fields of app.jobs.config.ExperimentConfig."""
     policy_id: int | None = Field(default=None, ge=1, le=MAX_ROW_ID)
     """For kind eval: the policy to evaluate (none: the scripted expert of `task`)."""
 
@@ -98,7 +98,7 @@ class EvalJobConfig(BaseModel):
 
 
 class ExperimentJobConfig(BaseModel):
-    """An experiment job's `config`: worker.experiments.ExperimentConfig's fields, with
+    """An experiment job's `config`: app.jobs.config.ExperimentConfig's fields, with
     ranges (a test checks both list the same fields)."""
 
     model_config = ConfigDict(extra="forbid")  # and validated strictly: "8" is no integer
@@ -233,7 +233,6 @@ def _submit_eval(studio: Studio, queue: JobQueue, request: JobRequest) -> Job:
 
 def _submit_experiment(queue: JobQueue, request: JobRequest) -> Job:
     """The paper's experiment as one job (worker.experiments); `config` holds its fields."""
-    from worker.experiments import ExperimentConfig
 
     given = ExperimentJobConfig.model_validate_json(json.dumps(request.config), strict=True)
     values = given.model_dump(include=set(request.config))

@@ -8,7 +8,7 @@ sha256 (`artifacts`: `{"onnx": {"file": "policy.onnx", "sha256": ...}, ...}`).
 
 Readiness (`readiness`): whether a policy's evaluation says it is good enough to send
 to a robot. The one definition: the API shows it, and deploying a policy that is not
-ready needs `force` (`app.robots.hub`).
+ready needs `force` (`app.robots.deploys`).
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from typing import Any, NamedTuple
 from sqlmodel import col, select
 
 from app.core.db import Database
-from app.core.storage import Storage, sha256_of_file, storage_from_settings
+from app.core.storage import Storage, sha256_of_file
+from app.core.storage_choice import storage_from_settings
 from app.models import Policy
 
 READY_FRAMED_RATE = 0.9

@@ -21,12 +21,10 @@ import contextlib
 import secrets
 from dataclasses import dataclass
 from datetime import datetime
-from typing import TYPE_CHECKING
+from typing import Protocol
 
-from app.models import RunStatus, utc_now
-
-if TYPE_CHECKING:
-    from app.robots.hub import RobotHub
+from app.models import Run, RunStatus, utc_now
+from app.robots.run_request import RunRequest
 
 CANONICAL_ORDER = ("P1", "P3", "P5")
 """Left, centre, right: the paper's canonical starts, in its tables' order."""
@@ -52,8 +50,21 @@ class CampaignPlan:
         return [start for start in CANONICAL_ORDER for _ in range(self.runs_per_start)] + ["random"] * self.random_runs
 
 
+class CampaignHub(Protocol):
+    """What a campaign needs of the hub that runs it (`app.robots.hub.RobotHub`): the hub
+    creates campaigns, so the campaign knows it only by these."""
+
+    async def start_run(self, robot_id: int, request: RunRequest, campaign_id: int | None = None) -> Run: ...
+
+    async def wait_run(self, robot_id: int, run_id: int) -> Run: ...
+
+    async def estop(self, robot_id: int, reason: str = "") -> bool: ...
+
+    async def fail_run(self, robot_id: int, run_id: int, reason: str) -> None: ...
+
+
 class Campaign:
-    def __init__(self, campaign_id: int, robot_id: int, policy_id: int, plan: CampaignPlan, hub: RobotHub) -> None:
+    def __init__(self, campaign_id: int, robot_id: int, policy_id: int, plan: CampaignPlan, hub: CampaignHub) -> None:
         self.id = campaign_id
         self.robot_id = robot_id
         self.policy_id = policy_id
@@ -87,8 +98,6 @@ class Campaign:
             await asyncio.gather(self._task, return_exceptions=True)
 
     async def _run_all(self) -> None:
-        from app.robots.hub import RunRequest  # the hub imports this module
-
         try:
             for index, start in enumerate(self.starts):
                 request = RunRequest(

@@ -1,1 +1,3 @@
-"""Who may ask the studio for what: accounts, sessions, API tokens, and the request guard."""
+"""Who may ask the studio for what: accounts, sessions, API tokens, the request guard and
+their commands. Imports `app.core`, `app.models` and the library's errors.
+"""

@@ -20,7 +20,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, select
 
 from app.core.db import Database
-from app.library.demos import ConflictError, NotFoundError
+from app.library.errors import ConflictError, NotFoundError
 from app.models import utc_now
 from app.security import passwords
 from app.security.models import NAME_MAX_LENGTH, ApiToken, SignInLink, User, UserSession

@@ -1,1 +1,3 @@
-"""Teleoperation: the WebSocket protocol, stick mapping and the driving session."""
+"""Teleoperation: the WebSocket protocol, stick mapping and the driving session. Imports the
+data layer (the recorder) and `robot`.
+"""

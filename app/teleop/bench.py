@@ -38,7 +38,7 @@ def _free_port() -> int:
 def _start_server(data_dir: str, port: int) -> subprocess.Popen[str]:
     env = {**os.environ, "DOLLY_DATA_DIR": data_dir, "DOLLY_PORT": str(port)}
     process = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve"],
+        [sys.executable, "-m", "dolly", "serve"],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

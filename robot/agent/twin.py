@@ -23,7 +23,7 @@ from robot.config import TaskConfig
 from robot.detector import detect_subject
 from robot.dynamics import BulletDynamics, DriveCommand, lag_factor
 from robot.envs.dolly_in import place_at_start
-from robot.framing import AnalyticFraming
+from robot.framing_sensors import AnalyticFraming
 from robot.starts import validate_start_spec
 from robot.world import Lighting, World
 

@@ -29,7 +29,8 @@ from robot.config import RewardCoefficients, TaskConfig
 from robot.dynamics import KinematicDynamics, action_scales, lag_factor
 from robot.envs import batch_kernel as kernel
 from robot.envs.dolly_in import place_at_start
-from robot.framing import AnalyticFraming, Framing, box_corners, box_edges
+from robot.framing import Framing
+from robot.framing_sensors import AnalyticFraming, box_corners, box_edges
 from robot.reward import REWARD_FEATURES, coefficients_from, signed_weights
 from robot.shot import ShotTracker
 from robot.spaces import ACTION_FIELDS, action_space, observation_bounds, observation_space, validate_task

@@ -19,7 +19,8 @@ import numpy as np
 from robot.camera import CameraPose, PinholeCamera
 from robot.config import RewardCoefficients, TaskConfig
 from robot.dynamics import Dynamics, action_scales, command_from_action, make_dynamics
-from robot.framing import NOT_VISIBLE, AnalyticFraming, Framing, make_framing_sensor
+from robot.framing import NOT_VISIBLE, Framing
+from robot.framing_sensors import AnalyticFraming, make_framing_sensor
 from robot.overlay import draw_framing_overlay
 from robot.reward import coefficients_from
 from robot.shot import FAILURES, ShotTracker

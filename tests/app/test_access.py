@@ -17,13 +17,13 @@ import pytest
 from sqlalchemy import update
 from starlette.websockets import WebSocketDisconnect
 
-from app.cli import main as dolly
 from app.core.config import Settings
 from app.models import utc_now
 from app.security.guard import AGENT_ROUTES, PUBLIC_ROUTES, SESSION_COOKIE
 from app.security.models import ApiToken
 from app.security.principal import Role
 from app.studio import Studio
+from dolly.cli import main as dolly
 from tests.app.conftest import api_on
 from tests.loopback import LoopbackClient
 

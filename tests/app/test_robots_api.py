@@ -22,8 +22,8 @@ from starlette.websockets import WebSocketDisconnect
 from app.api.main import create_app
 from app.core.config import Settings
 from app.library.policies import PolicyRegistry
-from app.robots.hub import SERIES_FLUSH_S
 from app.robots.registry import RobotRegistry
+from app.robots.run_control import SERIES_FLUSH_S
 from app.robots.shadow import steps_for
 from robot.agent import protocol as p
 from robot.agent.policy import OnnxPolicy, RobotProfile

@@ -19,9 +19,11 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from app.library import demo_files
 from app.core.config import Settings
-from app.core.storage import LocalStorage, S3Storage, Storage, StorageKeyError, storage_from_settings
+from app.core.s3_storage import S3Storage
+from app.core.storage import LocalStorage, Storage, StorageKeyError
+from app.core.storage_choice import storage_from_settings
+from app.library import demo_files
 from app.library.demo_files import Demonstration
 from app.library.recorder import Recorder
 from app.models import DemoSource, DemoStatus

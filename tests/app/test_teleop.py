@@ -12,9 +12,9 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
-from app.library import demo_files
 from app.api.main import create_app
 from app.core.config import Settings
+from app.library import demo_files
 from app.library.demos import NotFoundError
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping, apply_deadzone, rate_limited, target_action

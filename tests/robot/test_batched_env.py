@@ -20,7 +20,7 @@ from robot.envs.batch import DollyInBatch
 from robot.envs.dolly_in import DollyInEnv
 from robot.envs.vec_env import BatchedDollyInVecEnv
 from robot.expert import ScriptedExpert
-from robot.framing import AnalyticFraming
+from robot.framing_sensors import AnalyticFraming
 from robot.starts import START_SPECS
 
 TASKS = ("base", "full")

@@ -11,7 +11,8 @@ import pytest
 from robot.camera import PinholeCamera, turret_camera_pose
 from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS, CameraConfig, TaskConfig
 from robot.detector import detect_subject
-from robot.framing import AnalyticFraming, Framing, SegmentationFraming, framing_from_mask
+from robot.framing import Framing, framing_from_mask
+from robot.framing_sensors import AnalyticFraming, SegmentationFraming
 from robot.world import Lighting, World
 
 CONFIG = TaskConfig()

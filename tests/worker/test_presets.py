@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from app.jobs.config import TRAIN_PRESETS, TrainConfig
+from app.jobs.config import TRAIN_PRESETS, ExperimentConfig, TrainConfig
 from app.jobs.submit import JobRequest, train_config
-from worker.experiments import ExperimentConfig, queue_runs
+from worker.experiments import queue_runs
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
 PRESET_RESULTS = {"quick": "results_{task}_quick.json", "paper": "results_{task}.json"}

@@ -19,13 +19,14 @@ from typing import Any
 import pytest
 
 from app.core.config import Settings
+from app.jobs.config import ExperimentConfig
 from app.jobs.queue import JobQueue
 from app.jobs.submit import JobRequest, submit_job
 from app.library.policies import PolicyRegistry
 from app.studio import Studio
 from tests.test_cli import dolly
 from tests.worker.conftest import TINY
-from worker.experiments import ExperimentConfig, run_paper_experiment
+from worker.experiments import run_paper_experiment
 from worker.ray_sweep import RaySweepConfig, run_with_ray
 
 SWEEP = ExperimentConfig(
@@ -136,7 +137,7 @@ def test_an_unreachable_address_fails_at_once_with_what_to_do(tmp_path):
 
 
 def test_without_ray_installed_the_error_says_how_to_get_it(monkeypatch, tmp_path, capsys):
-    from app.cli import main
+    from dolly.cli import main
 
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
     assert main(["experiment", "paper", "--task", "base", "--out", str(tmp_path), "--ray", "local"]) == 2

@@ -13,7 +13,8 @@ from typing import Any
 import pytest
 
 from app.core.config import Settings
-from app.core.storage import LocalStorage, S3Storage
+from app.core.s3_storage import S3Storage
+from app.core.storage import LocalStorage
 from app.models import JobKind, JobStatus
 from tests.s3 import s3_bucket, s3_client, s3_endpoint  # noqa: F401 (fixtures, taken as parameters below)
 from worker.algorithms.common import read_state

@@ -25,7 +25,8 @@ import anyio
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from app.api.deps import bearer_token
-from app.robots.hub import AgentConnection, AgentMessageError, HelloRefusedError, RobotHub
+from app.robots.connection import AgentConnection, AgentMessageError, HelloRefusedError
+from app.robots.hub import RobotHub
 from robot.agent import protocol as p
 
 router = APIRouter(tags=["robots"])

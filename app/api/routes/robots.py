@@ -28,8 +28,9 @@ from app.core.storage import StorageKeyError
 from app.library.policies import PolicyNotFoundError
 from app.models import Robot, RobotBackend
 from app.robots.campaign import DEFAULT_RANDOM_RUNS, DEFAULT_RUNS_PER_START, Campaign, CampaignPlan
-from app.robots.hub import RobotHub, RunRequest
+from app.robots.hub import RobotHub
 from app.robots.registry import RobotNotFoundError
+from app.robots.run_request import RunRequest
 from robot.agent import protocol as p
 
 router = APIRouter(prefix="/robots", tags=["robots"])
