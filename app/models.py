@@ -72,6 +72,10 @@ class DemoQuality(SQLModel):
     jerk_per_action: dict[str, float] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
     outlier: bool = Field(default=False, index=True)
     outlier_reasons: list[str] = Field(default_factory=list, sa_column=Column(JSON, nullable=False))
+    intervention_share: float | None = Field(default=None, index=True)
+    """A policy rollout: the share of its steps the person drove (took over); None for a take."""
+    policy_id: int | None = Field(default=None, index=True)
+    """A policy rollout: the policy that drove it (from the file's meta)."""
 
 
 class DemoCuration(SQLModel):

@@ -14,6 +14,10 @@ operator's raw input per step. The format (`docs/data.md`):
 | `operator_input` | float32 (T, K) | raw controls per step (sticks, buttons; K may be 0) |
 | `infos` | uint8 (bytes) | UTF-8 JSON list of T info dicts |
 | `meta` | uint8 (bytes) | UTF-8 JSON object: format version, task, start, operator, input fields |
+| `intervention` | bool (T,), optional | a policy rollout: True where the person drove the step |
+
+A policy rollout that the person took over at times also has `policy_id` in `meta`. A
+take the person drove alone has no `intervention` key; older files read as such.
 
 Loaded with `allow_pickle=False`: nothing in a demo file can run code. The library
 stores them through `app.core.storage` (key `demos/demo-<id>.npz`): in a folder they are
@@ -56,6 +60,9 @@ class Demonstration:
     timestamps: np.ndarray
     operator_input: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
+    intervention: np.ndarray | None = None
+    """A policy rollout's flags, one per step: True where the person took over. None for a
+    take the person drove alone."""
 
     def __post_init__(self) -> None:
         self.obs = np.asarray(self.obs, dtype=np.float32)
@@ -78,9 +85,24 @@ class Demonstration:
             raise DemoFileError(f"timestamps must have shape ({steps + 1},), got {self.timestamps.shape}")
         if self.operator_input.ndim != 2 or self.operator_input.shape[0] != steps:
             raise DemoFileError(f"operator_input must have {steps} rows, got {self.operator_input.shape}")
+        if self.intervention is not None:
+            flags = np.asarray(self.intervention)
+            if flags.shape != (steps,) or flags.dtype != np.bool_:
+                raise DemoFileError(f"intervention must be {steps} booleans, got {flags.dtype} {flags.shape}")
+            self.intervention = flags
+        policy_id = self.meta.get("policy_id")
+        if policy_id is not None and (isinstance(policy_id, bool) or not isinstance(policy_id, int) or policy_id < 1):
+            raise DemoFileError(f"meta policy_id must be a policy id (an integer from 1), got {policy_id!r}")
 
     def __len__(self) -> int:
         return len(self.acts)
+
+    @property
+    def intervention_share(self) -> float | None:
+        """The share of steps the person drove in a policy rollout; None for a plain take."""
+        if self.intervention is None:
+            return None
+        return float(self.intervention.mean()) if len(self.intervention) else 0.0
 
     def to_imitation(self) -> Any:
         """imitation's `TrajectoryWithRew` (imports imitation, and so torch, on first use)."""
@@ -102,18 +124,20 @@ def _json_bytes(value: Any) -> np.ndarray:
 def encode(demo: Demonstration) -> bytes:
     """The demo's file content (an uncompressed-arrays, deflated-zip .npz)."""
     meta = {"format_version": FORMAT_VERSION, **demo.meta}
+    arrays: dict[str, np.ndarray] = {
+        "obs": demo.obs,
+        "acts": demo.acts,
+        "rews": demo.rews,
+        "terminal": np.array(bool(demo.terminal)),
+        "timestamps": demo.timestamps,
+        "operator_input": demo.operator_input,
+        "infos": _json_bytes(demo.infos),
+        "meta": _json_bytes(meta),
+    }
+    if demo.intervention is not None:
+        arrays["intervention"] = demo.intervention
     buffer = io.BytesIO()
-    np.savez_compressed(
-        buffer,
-        obs=demo.obs,
-        acts=demo.acts,
-        rews=demo.rews,
-        terminal=np.array(bool(demo.terminal)),
-        timestamps=demo.timestamps,
-        operator_input=demo.operator_input,
-        infos=_json_bytes(demo.infos),
-        meta=_json_bytes(meta),
-    )
+    np.savez_compressed(buffer, allow_pickle=False, **arrays)
     return buffer.getvalue()
 
 
@@ -125,6 +149,7 @@ def decode(content: bytes) -> Demonstration:
             if missing:
                 raise DemoFileError(f"demo file lacks {sorted(missing)}")
             arrays = {key: archive[key] for key in ARRAY_KEYS}
+            intervention = archive["intervention"] if "intervention" in archive.files else None
             infos = json.loads(archive["infos"].tobytes().decode())
             meta = json.loads(archive["meta"].tobytes().decode())
     except DemoFileError:
@@ -142,6 +167,7 @@ def decode(content: bytes) -> Demonstration:
         timestamps=arrays["timestamps"],
         operator_input=arrays["operator_input"],
         meta=meta,
+        intervention=intervention,
     )
 
 

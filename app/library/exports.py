@@ -101,6 +101,12 @@ def export_imitation(items: Sequence[ExportItem], out_dir: Path) -> Path:
     for demo, demonstration in items:
         _check_dimensions(demo, demonstration, task)
         infos = _plain_json(demonstration.infos, f"demo {demo.id}'s infos")
+        if demonstration.intervention is not None:  # a corrected rollout: who drove each step
+            policy_id = demonstration.meta.get("policy_id")
+            infos = [
+                {**info, "intervention": bool(flag), "policy_id": policy_id}
+                for info, flag in zip(infos, demonstration.intervention, strict=True)
+            ]
         columns["obs"].append(demonstration.obs.astype(np.float32))
         columns["acts"].append(demonstration.acts.astype(np.float32))
         # Encoded as imitation's `trajectories_to_dict` does, one string per step. On plain
@@ -127,6 +133,7 @@ LEROBOT_FRAME_COLUMNS = (
     "action",
     "next.reward",
     "next.done",
+    "intervention",
     "timestamp",
     "frame_index",
     "episode_index",
@@ -145,6 +152,7 @@ def lerobot_features(task: str) -> dict[str, dict[str, Any]]:
         "action": _feature("float32", len(action_names), action_names),
         "next.reward": _feature("float32", 1),
         "next.done": _feature("bool", 1),
+        "intervention": _feature("bool", 1),
         "timestamp": _feature("float32", 1),
         "frame_index": _feature("int64", 1),
         "episode_index": _feature("int64", 1),
@@ -173,6 +181,9 @@ def _frames(items: Sequence[ExportItem], fps: int) -> dict[str, np.ndarray]:
         parts["action"].append(demonstration.acts.astype(np.float32))
         parts["next.reward"].append(demonstration.rews.astype(np.float32))
         parts["next.done"].append(done)
+        # LeRobot's name for a step the person drove (HIL-SERL); all False for a plain take.
+        flags = demonstration.intervention
+        parts["intervention"].append(np.zeros(steps, dtype=bool) if flags is None else flags.astype(bool))
         parts["timestamp"].append((frame_index / fps).astype(np.float32))  # seconds since the take began
         parts["frame_index"].append(frame_index)
         parts["episode_index"].append(np.full(steps, episode_index, dtype=np.int64))
@@ -194,8 +205,8 @@ def _stats(values: np.ndarray) -> dict[str, list[float] | list[int]]:
     }
 
 
-_STATS_FEATURES = tuple(name for name in LEROBOT_FRAME_COLUMNS if name != "next.done")
-"""The numeric features that get statistics (`next.done` is a flag, not a quantity)."""
+_STATS_FEATURES = tuple(name for name in LEROBOT_FRAME_COLUMNS if name not in ("next.done", "intervention"))
+"""The numeric features that get statistics (`next.done` and `intervention` are flags, not quantities)."""
 
 
 def _data_table(frames: dict[str, np.ndarray]) -> Any:

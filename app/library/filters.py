@@ -7,10 +7,10 @@ from enum import StrEnum
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
-from sqlalchemy import ColumnElement, and_, func, select, true
+from sqlalchemy import ColumnElement, and_, func, or_, select, true
 from sqlmodel import col
 
-from app.models import Demo, DemoTagLink, Tag
+from app.models import MAX_ROW_ID, Demo, DemoTagLink, Tag
 
 SORT_FIELDS = (
     "created_at",
@@ -23,6 +23,7 @@ SORT_FIELDS = (
     "final_y_error",
     "path_length_m",
     "jerk",
+    "intervention_share",
 )
 """Sortable fields; prefix with '-' for descending (`-created_at` is the default)."""
 
@@ -51,6 +52,11 @@ class DemoFilter(BaseModel):
     source: str | None = None
     created_after: datetime | None = None
     created_before: datetime | None = None
+    corrected: bool | None = Field(
+        default=None,
+        description="true: policy rollouts the person took over at least once; false: every other demo",
+    )
+    policy_id: int | None = Field(default=None, ge=1, le=MAX_ROW_ID, description="rollouts of this policy")
     q: str | None = Field(default=None, max_length=200, description="text in the notes")
     trash: bool = Field(default=False, description="list the trash instead of the library")
 
@@ -84,10 +90,14 @@ class DemoFilter(BaseModel):
             "excluded": self.excluded,
             "status": self.status,
             "source": self.source,
+            "policy_id": self.policy_id,
         }
         for name, value in equal.items():
             if value is not None:
                 where.append(getattr(Demo, name) == value)
+        if self.corrected is not None:
+            share = col(Demo.intervention_share)
+            where.append(share > 0 if self.corrected else or_(share.is_(None), share == 0))
         if self.rating_min is not None:
             where.append(col(Demo.rating) >= self.rating_min)
         if self.rating_max is not None:

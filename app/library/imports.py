@@ -413,7 +413,8 @@ def _trajectory(table: Any, index: int, task: str) -> Demonstration:
             terminal=bool(terminal.as_py()),
             timestamps=np.arange(steps + 1, dtype=np.float64) / IMPORT_FPS,  # seconds
             operator_input=np.zeros((steps, 0), dtype=np.float32),  # an import has no raw controls
-            meta={"imported": True},
+            meta={"imported": True, **_rollout_meta(infos)},
+            intervention=_intervention_flags(infos),
         )
     except DemoFileError as error:  # the checks above should have caught it; still the upload's fault
         raise UploadError(f"{where}: {error}") from error
@@ -453,3 +454,20 @@ def read_upload(
         return read_imitation_dataset(root, task)
     finally:
         shutil.rmtree(extraction, ignore_errors=True)
+
+
+def _intervention_flags(infos: list[dict[str, Any]]) -> np.ndarray | None:
+    """A corrected rollout's flags, as the studio exports them (`intervention` in every
+    step's info); None when the steps do not all carry a boolean one."""
+    flags = [info.get("intervention") if isinstance(info, dict) else None for info in infos]
+    if not flags or not all(isinstance(flag, bool) for flag in flags):
+        return None
+    return np.array(flags, dtype=bool)
+
+
+def _rollout_meta(infos: list[dict[str, Any]]) -> dict[str, Any]:
+    """The rollout's policy, when every step names the same one."""
+    ids = {info.get("policy_id") if isinstance(info, dict) else None for info in infos}
+    policy_id = ids.pop() if len(ids) == 1 else None
+    valid = isinstance(policy_id, int) and not isinstance(policy_id, bool) and 1 <= policy_id <= 2**31 - 1
+    return {"policy_id": policy_id} if valid else {}

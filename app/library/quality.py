@@ -42,6 +42,8 @@ def compute_quality(demo: Demonstration, task: str, targets: FramingTargets | No
         path_length_m=path,
         jerk=float(np.mean(list(per_action.values()))) if per_action else 0.0,
         jerk_per_action=per_action,
+        intervention_share=demo.intervention_share,
+        policy_id=demo.meta.get("policy_id"),
     )
 
 

@@ -263,3 +263,31 @@ def test_trajectory_of_a_demo_is_an_npz_without_pickles(client, library):
         assert {"obs", "acts", "rews", "infos", "terminal", "timestamps", "operator_input", "meta"} <= set(
             archive.files
         )
+
+
+def test_corrected_rollouts_show_their_share_and_filter(client, studio, expert_takes, library):
+    """A policy rollout the person took over in part: its share of person-driven steps and
+    its policy are on the demo, and the library filters and sorts on them."""
+    from dataclasses import replace
+
+    take = expert_takes["base"][0]
+    flags = np.zeros(len(take), dtype=bool)
+    flags[: len(take) // 4] = True
+    rollout = replace(take, meta={**take.meta, "policy_id": 3}, intervention=flags)
+    corrected = studio.library.add(rollout, "base", start=take.meta["start"], operator="ana")
+    untouched = studio.library.add(
+        replace(take, meta={**take.meta, "policy_id": 3}, intervention=np.zeros(len(take), dtype=bool)), "base"
+    )
+
+    shown = client.get(f"/api/demos/{corrected.id}").json()
+    assert shown["intervention_share"] == pytest.approx(len(take) // 4 / len(take))
+    assert shown["policy_id"] == 3
+    assert client.get(f"/api/demos/{library[0]}").json()["intervention_share"] is None  # a take
+    assert ids(client.get("/api/demos?corrected=true")) == [corrected.id]
+    assert corrected.id not in ids(client.get("/api/demos?corrected=false&limit=100"))
+    assert untouched.id in ids(client.get("/api/demos?corrected=false&limit=100"))
+    assert set(ids(client.get("/api/demos?policy_id=3"))) == {corrected.id, untouched.id}
+    by_share = ids(client.get("/api/demos?policy_id=3&sort=-intervention_share"))
+    assert by_share == [corrected.id, untouched.id]
+    for bad in ("corrected=maybe", "policy_id=0", "policy_id=99999999999"):
+        assert client.get(f"/api/demos?{bad}").status_code == 422, bad

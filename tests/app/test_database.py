@@ -32,7 +32,7 @@ def test_the_migrated_schema_is_the_models_schema(studio):
     with studio.db.engine.connect() as connection:
         context = MigrationContext.configure(connection, opts={"compare_type": True})
         assert compare_metadata(context, SQLModel.metadata) == []
-        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0006"
+        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0007"
 
 
 def test_a_database_of_the_first_migration_upgrades_with_nothing_lost(unmigrated_settings):
@@ -68,12 +68,13 @@ def test_a_database_of_the_first_migration_upgrades_with_nothing_lost(unmigrated
         ]
         assert [sorted(t.name for t in d.tags) for d in demos] == [["warm"], ["night", "warm"], []]
         assert demos[0].jerk_per_action == {} and demos[0].outlier_reasons == []
+        assert demos[0].intervention_share is None and demos[0].policy_id is None  # takes, not rollouts
         assert demos[0].created_at.year == 2026
     finally:
         studio.close()
     engine = make_engine(url)
     with engine.connect() as connection:
-        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0006"
+        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0007"
         assert connection.execute(text("SELECT count(*) FROM demo_tags")).scalar() == 3
     engine.dispose()
 

@@ -596,3 +596,68 @@ assert "torch" not in sys.modules, "torch was imported"
         [sys.executable, "-c", script], capture_output=True, text=True, cwd=Path(__file__).parents[2]
     )
     assert result.returncode == 0, result.stderr
+
+
+# -- corrected policy rollouts: who drove each step ----------------------------------------
+
+
+def _corrected(item: Item, policy_id: int = 7) -> Item:
+    """The take as a policy rollout that the person took over from step 20 to 59."""
+    demo, demonstration = item
+    flags = np.zeros(len(demonstration), dtype=bool)
+    flags[20:60] = True
+    rollout = Demonstration(
+        obs=demonstration.obs,
+        acts=demonstration.acts,
+        rews=demonstration.rews,
+        infos=demonstration.infos,
+        terminal=demonstration.terminal,
+        timestamps=demonstration.timestamps,
+        operator_input=demonstration.operator_input,
+        meta={"policy_id": policy_id},
+        intervention=flags,
+    )
+    return demo, rollout
+
+
+def test_exports_carry_who_drove_each_step_and_import_it_back(
+    recorded: dict[str, list[Item]], tmp_path: Path, workdir: Path
+) -> None:
+    items = [_corrected(recorded["base"][0]), recorded["base"][1]]  # a corrected rollout, a plain take
+    flags = items[0][1].intervention
+    assert flags is not None
+
+    # imitation: each step's info says whether the person drove it, and which policy did not.
+    out = export_imitation(items, tmp_path / "export")
+    loaded = serialize.load(out)
+    assert [info["intervention"] for info in loaded[0].infos] == flags.tolist()
+    assert {info["policy_id"] for info in loaded[0].infos} == {7}
+    assert all("intervention" not in info for info in loaded[1].infos)
+    _, demonstrations = read_upload(zip_directory(out, tmp_path / "export.zip").read_bytes(), "base", LIMITS, workdir)
+    assert demonstrations[0].intervention is not None
+    assert demonstrations[0].intervention.tolist() == flags.tolist()
+    assert demonstrations[0].meta["policy_id"] == 7
+    assert demonstrations[1].intervention is None and "policy_id" not in demonstrations[1].meta
+
+    # LeRobot: an `intervention` feature, as LeRobot names it; all False for the plain take.
+    root = export_lerobot(items, tmp_path / "lerobot")
+    info = json.loads((root / "meta" / "info.json").read_text())
+    assert info["features"]["intervention"] == {"dtype": "bool", "shape": [1], "names": None}
+    data = pd.concat(pd.read_parquet(path) for path in sorted((root / "data").rglob("*.parquet")))
+    steps = len(items[0][1])
+    assert data["intervention"].tolist() == flags.tolist() + [False] * len(items[1][1])
+    assert int(data["intervention"][:steps].sum()) == 40
+
+
+def test_a_rollout_s_flags_must_match_its_steps(recorded: dict[str, list[Item]]) -> None:
+    from app.library.demo_files import DemoFileError, decode, encode
+
+    _, rollout = _corrected(recorded["base"][0])
+    again = decode(encode(rollout))
+    assert again.intervention is not None and again.intervention.tolist() == rollout.intervention.tolist()
+    assert again.intervention_share == pytest.approx(40 / len(rollout))
+    assert decode(encode(recorded["base"][0][1])).intervention is None  # a take has none
+    with pytest.raises(DemoFileError, match="intervention must be"):
+        Demonstration(**{**vars(rollout), "intervention": np.ones(3, dtype=bool)})
+    with pytest.raises(DemoFileError, match="policy_id"):
+        Demonstration(**{**vars(rollout), "meta": {"policy_id": "seven"}})

@@ -71,7 +71,8 @@ def big_files_held(pid: int, spool: Path, at_least: int) -> list[str]:
     for fd in Path(f"/proc/{pid}/fd").iterdir():
         try:
             target = fd.readlink()
-            if fd.stat().st_size >= at_least and target.name != "studio.db":
+            # The database and its write-ahead log are the studio's, not an upload's.
+            if fd.stat().st_size >= at_least and not target.name.startswith("studio.db"):
                 found.append(str(target))
         except OSError:
             pass  # closed while we looked

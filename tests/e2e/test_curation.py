@@ -98,3 +98,37 @@ def test_a_selection_says_what_it_leaves_out_and_my_takes_are_not_judged_against
         re.compile(r"^not compared yet: 1 teleop base take, 5 needed")
     )
     screenshot(page, "library-curation")
+
+
+def test_a_corrected_rollout_says_how_much_i_drove_and_the_library_filters_on_it(page, studio_up):
+    """A policy rollout that the person took over for half its steps (saved as the rollout
+    mode will save one): the library says so and its Corrected filter finds it."""
+    from dataclasses import replace
+
+    import numpy as np
+    from playwright.sync_api import expect
+
+    from app.core.config import Settings
+    from app.library.seeding import seed_demos
+    from app.studio import Studio
+
+    studio = Studio(Settings(data_dir=studio_up.data_dir))
+    try:
+        (source,) = seed_demos(studio.library, "base", 1, diversity="high", seed=77)
+        take = studio.library.load(source)
+        flags = np.zeros(len(take), dtype=bool)
+        flags[: len(take) // 2] = True
+        rollout = replace(take, meta={**take.meta, "policy_id": 1}, intervention=flags)
+        corrected = studio.library.add(rollout, "base", start=source.start, operator="me")
+    finally:
+        studio.close()
+
+    page.goto(f"{studio_up.url}/#/library")
+    badge = row(page, corrected.id).get_by_test_id("corrected-badge")
+    expect(badge).to_have_text(f"you drove {round(100 * (len(take) // 2) / len(take))}%")
+    expect(badge).to_have_attribute("title", re.compile("policy 1"))
+    expect(row(page, source.id).get_by_test_id("corrected-badge")).to_have_count(0)  # a take
+    page.get_by_test_id("demo-filter-corrected").select_option("true")
+    expect(page.get_by_test_id("demo-row")).to_have_count(1)
+    expect(row(page, corrected.id)).to_be_visible()
+    screenshot(page, "library-corrected-rollout")

@@ -18,6 +18,8 @@ export interface LibraryFilters {
   success: TriState;
   outlier: TriState;
   excluded: TriState;
+  /** Policy rollouts the person took over at least once ("true"), or every other demo. */
+  corrected: TriState;
   status: "" | "saved" | "incomplete" | "recording";
   source: string;
   /** Text in the notes. */
@@ -36,6 +38,7 @@ export const SORT_FIELDS = [
   "final_y_error",
   "path_length_m",
   "jerk",
+  "intervention_share",
 ] as const;
 export type SortField = (typeof SORT_FIELDS)[number];
 
@@ -60,6 +63,7 @@ export const DEFAULT_FILTERS: LibraryFilters = {
   success: "",
   outlier: "",
   excluded: "",
+  corrected: "",
   status: "",
   source: "",
   q: "",
@@ -116,6 +120,8 @@ export function buildDemoFilter(filters: LibraryFilters): Omit<DemoFilter, "tras
   if (outlier !== undefined) out.outlier = outlier;
   const excluded = triState(filters.excluded);
   if (excluded !== undefined) out.excluded = excluded;
+  const corrected = triState(filters.corrected);
+  if (corrected !== undefined) out.corrected = corrected;
   if (filters.status) out.status = filters.status;
   const source = text(filters.source);
   if (source) out.source = source;

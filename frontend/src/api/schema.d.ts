@@ -1323,6 +1323,10 @@ export interface components {
             outlier?: boolean;
             /** Outlier Reasons */
             outlier_reasons?: string[];
+            /** Intervention Share */
+            intervention_share?: number | null;
+            /** Policy Id */
+            policy_id?: number | null;
             /** Id */
             id: number;
             /** Task */
@@ -1390,6 +1394,16 @@ export interface components {
             created_after?: string | null;
             /** Created Before */
             created_before?: string | null;
+            /**
+             * Corrected
+             * @description true: policy rollouts the person took over at least once; false: every other demo
+             */
+            corrected?: boolean | null;
+            /**
+             * Policy Id
+             * @description rollouts of this policy
+             */
+            policy_id?: number | null;
             /**
              * Q
              * @description text in the notes
@@ -1470,6 +1484,10 @@ export interface components {
             outlier?: boolean;
             /** Outlier Reasons */
             outlier_reasons?: string[];
+            /** Intervention Share */
+            intervention_share?: number | null;
+            /** Policy Id */
+            policy_id?: number | null;
             /** Id */
             id: number;
             /** Task */
@@ -2949,6 +2967,10 @@ export interface operations {
                 source?: string | null;
                 created_after?: string | null;
                 created_before?: string | null;
+                /** @description true: policy rollouts the person took over at least once; false: every other demo */
+                corrected?: boolean | null;
+                /** @description rollouts of this policy */
+                policy_id?: number | null;
                 /** @description text in the notes */
                 q?: string | null;
                 /** @description list the trash instead of the library */

@@ -20,6 +20,7 @@ const SORT_LABELS: Record<SortField, string> = {
   final_y_error: "final y error",
   path_length_m: "path length",
   jerk: "jerk",
+  intervention_share: "share you drove",
 };
 
 const RATINGS = ["1", "2", "3", "4", "5"];
@@ -27,16 +28,19 @@ const RATINGS = ["1", "2", "3", "4", "5"];
 function TriSelect({
   id,
   label,
+  title,
   value,
   onChange,
 }: {
   id: string;
   label: string;
+  /** What "yes" means, where the label alone does not say. */
+  title?: string;
   value: TriState;
   onChange: (value: TriState) => void;
 }) {
   return (
-    <label>
+    <label title={title}>
       {label}
       <select data-testid={id} value={value} onChange={(e) => onChange(e.currentTarget.value as TriState)}>
         <option value="">any</option>
@@ -129,6 +133,13 @@ export function DemoFilters({
       <TriSelect id="demo-filter-success" label="Success" value={filters.success} onChange={(v) => set("success", v)} />
       <TriSelect id="demo-filter-outlier" label="Outlier" value={filters.outlier} onChange={(v) => set("outlier", v)} />
       <TriSelect id="demo-filter-excluded" label="Excluded" value={filters.excluded} onChange={(v) => set("excluded", v)} />
+      <TriSelect
+        id="demo-filter-corrected"
+        label="Corrected"
+        title="policy rollouts you took over at least once"
+        value={filters.corrected}
+        onChange={(v) => set("corrected", v)}
+      />
       <label>
         Status
         <select data-testid="demo-filter-status" value={filters.status} onChange={(e) => set("status", e.currentTarget.value as LibraryFilters["status"])}>

@@ -5,6 +5,7 @@ import type { Demo, DemoUpdate } from "../api/types";
 import { areaErrorText, jerkText, num, shortDate, xErrorText, yErrorText } from "./format";
 import { FRAMING_HELP, JERK_HELP } from "./metricHelp";
 import { useBlocked } from "../auth/useAuth";
+import { interventionText, interventionTitle } from "../library/interventions";
 import { outlierVerdict } from "../library/outliers";
 
 export interface RowActions {
@@ -76,6 +77,11 @@ export function DemoRow({
           </span>
         )}
         {demo.status !== "saved" && <span class={`status-badge ${demo.status}`}>{demo.status}</span>}
+        {interventionText(demo) && (
+          <span class="corrected-badge" data-testid="corrected-badge" title={interventionTitle(demo)}>
+            {interventionText(demo)}
+          </span>
+        )}
       </td>
       <td class="nowrap col-secondary">{shortDate(demo.created_at)}</td>
       <td>{demo.task}</td>
