@@ -57,7 +57,8 @@ class Tag(SQLModel, table=True):
 
 
 class DemoQuality(SQLModel):
-    """Quality metrics, computed when a demo is saved (`app.library.quality`)."""
+    """What the studio computes from a demo's file when it is saved (`app.library.quality`):
+    quality metrics, and a policy rollout's intervention share and policy."""
 
     length: int = 0
     """Control steps (actions)."""

@@ -39,9 +39,15 @@ from typing import Any
 import numpy as np
 
 from app.core.storage import write_file_atomically
+from app.models import MAX_ROW_ID
 
 FORMAT_VERSION = 1
 ARRAY_KEYS = ("obs", "acts", "rews", "terminal", "timestamps", "operator_input")
+
+
+def is_policy_id(value: object) -> bool:
+    """A value a demo row's `policy_id` column can hold (an integer, not a bool, in range)."""
+    return isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= MAX_ROW_ID
 
 
 class DemoFileError(ValueError):
@@ -91,8 +97,8 @@ class Demonstration:
                 raise DemoFileError(f"intervention must be {steps} booleans, got {flags.dtype} {flags.shape}")
             self.intervention = flags
         policy_id = self.meta.get("policy_id")
-        if policy_id is not None and (isinstance(policy_id, bool) or not isinstance(policy_id, int) or policy_id < 1):
-            raise DemoFileError(f"meta policy_id must be a policy id (an integer from 1), got {policy_id!r}")
+        if policy_id is not None and not is_policy_id(policy_id):
+            raise DemoFileError(f"meta policy_id must be a policy id (1 to {MAX_ROW_ID}), got {policy_id!r}")
 
     def __len__(self) -> int:
         return len(self.acts)

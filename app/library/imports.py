@@ -34,7 +34,7 @@ import datasets
 import numpy as np
 import pyarrow as pa
 
-from app.library.demo_files import DemoFileError, Demonstration
+from app.library.demo_files import DemoFileError, Demonstration, is_policy_id
 from robot.spaces import ACTION_FIELDS, OBSERVATION_FIELDS, TASKS, observation_bounds
 
 MIB = 1024 * 1024
@@ -469,5 +469,4 @@ def _rollout_meta(infos: list[dict[str, Any]]) -> dict[str, Any]:
     """The rollout's policy, when every step names the same one."""
     ids = {info.get("policy_id") if isinstance(info, dict) else None for info in infos}
     policy_id = ids.pop() if len(ids) == 1 else None
-    valid = isinstance(policy_id, int) and not isinstance(policy_id, bool) and 1 <= policy_id <= 2**31 - 1
-    return {"policy_id": policy_id} if valid else {}
+    return {"policy_id": policy_id} if is_policy_id(policy_id) else {}

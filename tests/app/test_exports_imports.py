@@ -659,5 +659,6 @@ def test_a_rollout_s_flags_must_match_its_steps(recorded: dict[str, list[Item]])
     assert decode(encode(recorded["base"][0][1])).intervention is None  # a take has none
     with pytest.raises(DemoFileError, match="intervention must be"):
         Demonstration(**{**vars(rollout), "intervention": np.ones(3, dtype=bool)})
-    with pytest.raises(DemoFileError, match="policy_id"):
-        Demonstration(**{**vars(rollout), "meta": {"policy_id": "seven"}})
+    for bad in ("seven", True, 0, 2**40):  # 2**40: more than the row's column holds
+        with pytest.raises(DemoFileError, match="policy_id"):
+            Demonstration(**{**vars(rollout), "meta": {"policy_id": bad}})
