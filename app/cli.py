@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,12 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     add_access_commands(commands)
 
 
-def add_bench_targets(targets: argparse._SubParsersAction) -> None:
+MakePolicyFolder = Callable[[Path], Path]
+"""Exports a fresh (untrained) policy into a folder: the worker's part provides it
+(`worker.cli.fresh_policy_folder`), as the studio does not import the training stack."""
+
+
+def add_bench_targets(targets: argparse._SubParsersAction, make_policy_folder: MakePolicyFolder | None = None) -> None:
     library = targets.add_parser("library", help="list / tag-update latency with many demos, and save time")
     library.add_argument("--demos", type=positive_int, default=10_000)
     library.add_argument("--queries", type=positive_int, default=200)
@@ -40,8 +46,12 @@ def add_bench_targets(targets: argparse._SubParsersAction) -> None:
     library.set_defaults(handler=_run_bench_library)
     teleop = targets.add_parser("teleop", help="teleop frames/s and input-to-frame latency over a WebSocket")
     teleop.add_argument("--seconds", type=float, default=10.0)
+    teleop.add_argument(
+        "--policy", type=Path, help="a policy folder (policy.onnx, contract.json) to take over; default: a fresh one"
+    )
+    teleop.add_argument("--takeovers", type=int, default=20, help="dead-man presses during rollouts; 0: none")
     teleop.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
-    teleop.set_defaults(handler=_run_bench_teleop)
+    teleop.set_defaults(handler=_run_bench_teleop, make_policy_folder=make_policy_folder)
 
 
 def add_experiments(kinds: argparse._SubParsersAction) -> None:
@@ -55,6 +65,24 @@ def add_experiments(kinds: argparse._SubParsersAction) -> None:
     sim2real.add_argument("--seed", type=int, default=0)
     sim2real.add_argument("--out", type=Path, required=True)
     sim2real.set_defaults(handler=_run_experiment_sim2real)
+    takeover = kinds.add_parser(
+        "takeover",
+        help="learning from corrections: rounds of policy rollouts the scripted expert takes over, then improve jobs",
+    )
+    takeover.add_argument("--out", type=Path, required=True, help="report folder (results.json, report.md, figure)")
+    takeover.add_argument("--data", type=Path, help="data folder to run in (default: OUT/data, made fresh)")
+    takeover.add_argument("--task", choices=("base", "full"), default="full")
+    takeover.add_argument("--base-demos", type=positive_int, default=2, help="expert demos of the weak start")
+    takeover.add_argument("--rounds", type=positive_int, default=3)
+    takeover.add_argument("--rollouts", type=positive_int, default=10, help="corrected rollouts per round")
+    takeover.add_argument("--method", choices=("bc", "gail"), default="bc", help="the improve jobs' learner")
+    takeover.add_argument("--epochs", type=positive_int, default=30, help="BC epochs of every training")
+    takeover.add_argument("--gail-timesteps", type=positive_int, default=100_000, help="method gail: fine-tune steps")
+    takeover.add_argument("--eval-episodes", type=positive_int, default=100)
+    takeover.add_argument("--operator", default="none", help="the expert's operator model: none, steady, ...")
+    takeover.add_argument("--fresh-doublings", type=positive_int, default=3)
+    takeover.add_argument("--seed", type=int, default=0)
+    takeover.set_defaults(handler=_run_experiment_takeover)
 
 
 def register_robot(name: str, backend: str) -> str:
@@ -296,10 +324,49 @@ def _run_bench_library(args: argparse.Namespace) -> int:
 
 
 def _run_bench_teleop(args: argparse.Namespace) -> int:
+    import tempfile
+
     from app.teleop.bench import bench_teleop, format_teleop_report
 
-    report = bench_teleop(seconds=args.seconds)
+    with tempfile.TemporaryDirectory(prefix="dolly-bench-policy-") as folder:
+        policy = args.policy
+        if policy is None and args.takeovers > 0 and args.make_policy_folder is not None:
+            policy = args.make_policy_folder(Path(folder))
+        takeovers = max(0, args.takeovers)
+        report = bench_teleop(seconds=args.seconds, policy_folder=policy if takeovers else None, takeovers=takeovers)
     print(format_teleop_report(report) if args.table else json.dumps(report, indent=2))
+    return 0
+
+
+def _run_experiment_takeover(args: argparse.Namespace) -> int:
+    from app.core.config import Settings
+    from app.studio import Studio
+    from app.teleop.takeover_experiment import TakeoverExperiment, TakeoverPlan, write_takeover_report
+
+    data = args.data or args.out / "data"
+    if args.data is None and data.exists():
+        raise ValueError(f"{data} exists: give --out a new folder, or --data a folder to run in")
+    plan = TakeoverPlan(
+        task=args.task,
+        base_demos=args.base_demos,
+        rounds=args.rounds,
+        rollouts=args.rollouts,
+        method=args.method,
+        epochs=args.epochs,
+        base_epochs=args.epochs,
+        gail_timesteps=args.gail_timesteps,
+        eval_episodes=args.eval_episodes,
+        operator=args.operator,
+        fresh_doublings=args.fresh_doublings,
+        seed=args.seed,
+    )
+    studio = Studio(Settings(data_dir=data))
+    try:
+        report = TakeoverExperiment(studio, plan, log=lambda line: print(line, flush=True)).run()
+    finally:
+        studio.close()
+    for path in write_takeover_report(report, args.out):
+        print(f"wrote {path}")
     return 0
 
 

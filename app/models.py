@@ -145,6 +145,9 @@ class JobKind(StrEnum):
     train = "train"
     eval = "eval"
     experiment = "experiment"
+    improve = "improve"
+    """Learn from a person's corrections of a policy (HG-DAgger): trains and registers a
+    policy as a train job does, with the parent in its lineage (`app.jobs.config.ImproveConfig`)."""
 
 
 class JobStatus(StrEnum):
@@ -259,6 +262,29 @@ class Policy(SQLModel, table=True):
     artifacts: dict[str, Any] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
     """File names (relative to the policy's folder) and their sha256s."""
     created_at: datetime = Field(default_factory=utc_now, index=True)
+    parent_policy_id: int | None = Field(default=None, index=True)
+    """The policy this one improves on (an improve job's), or None for one trained from
+    scratch. No foreign key: deleting the parent leaves its children's record of it."""
+    lineage: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON, nullable=True))
+    """How an improved policy was made (`PolicyLineage`): its parent, the dataset versions
+    it learned from (the base ones, then the corrections), the method and the steps each
+    gave; None for a policy trained from scratch."""
+
+
+class PolicyLineage(SQLModel):
+    """`Policy.lineage`: what an improve job (one round of HG-DAgger) learned from."""
+
+    parent_policy_id: int
+    dataset_version_ids: list[int]
+    """The base dataset versions (the parent's own demos), then last the corrected
+    rollouts' version."""
+    method: str
+    """"bc" (from scratch on the aggregate) or "gail" (the parent's network trained on)."""
+    corrected_steps: int
+    """Transitions from the corrections' version: the steps the person drove in each
+    corrected rollout, and every step of a demo there without intervention flags."""
+    base_steps: int
+    """Transitions from the base versions' demos (those not in the corrections' version)."""
 
 
 class RobotBackend(StrEnum):

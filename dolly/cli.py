@@ -29,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = commands.add_parser("bench", help="benchmarks that print their figures")
     targets = bench.add_subparsers(dest="target", required=True, metavar="TARGET")
     robot.cli.add_bench_targets(targets)
-    app.cli.add_bench_targets(targets)
+    app.cli.add_bench_targets(targets, make_policy_folder=worker.cli.fresh_policy_folder)
     worker.cli.add_bench_targets(targets)
     app.cli.add_commands(commands)
     worker.cli.add_commands(commands)

@@ -342,7 +342,7 @@ def _run_bench_agent(args: argparse.Namespace) -> int:
     from robot.agent.bench import bench_agent, format_agent_report
 
     with tempfile.TemporaryDirectory(prefix="dolly-bench-agent-") as folder:
-        policy = args.policy or _fresh_policy_folder(Path(folder))
+        policy = args.policy or fresh_policy_folder(Path(folder))
         report = bench_agent(policy, inferences=args.inferences, seconds=args.seconds)
     print(format_agent_report(report) if args.table else json.dumps(report, indent=2))
     return 0
@@ -354,7 +354,7 @@ def _run_bench_realtime(args: argparse.Namespace) -> int:
     from robot.agent.bench import bench_realtime_runs, format_realtime_report
 
     with tempfile.TemporaryDirectory(prefix="dolly-bench-realtime-") as folder:
-        policy = args.policy or _fresh_policy_folder(Path(folder))
+        policy = args.policy or fresh_policy_folder(Path(folder))
         report = bench_realtime_runs(
             policy,
             runs=args.runs,
@@ -367,7 +367,7 @@ def _run_bench_realtime(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fresh_policy_folder(folder: Path) -> Path:
+def fresh_policy_folder(folder: Path) -> Path:
     """An untrained PPO policy of the Base task, exported as the worker does (same graph size)."""
     from stable_baselines3 import PPO
 

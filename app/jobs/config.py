@@ -325,20 +325,7 @@ class TrainConfig:
             "eval": EvalConfig,
             "selection": SelectionConfig,
         }
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown config fields {sorted(unknown)}")
-        values = dict(data)
-        for name, kind in nested.items():
-            if name in values and isinstance(values[name], dict):
-                sub_known = {f.name for f in fields(kind)}
-                sub_unknown = set(values[name]) - sub_known
-                if sub_unknown:
-                    raise ValueError(f"unknown {name} fields {sorted(sub_unknown)}")
-                part = {k: tuple(v) if isinstance(v, list) else v for k, v in values[name].items()}
-                values[name] = kind(**part)
-        return cls(**values)
+        return cls(**_values_from_json(cls, data, nested))
 
     def policy_fields(self) -> dict[str, Any]:
         """The registry row's description of a policy this config trains (`PolicyRegistry.create`)."""
@@ -354,6 +341,23 @@ class TrainConfig:
         return replace(self, **changes)
 
 
+def _values_from_json(kind: type, data: dict[str, Any], nested: dict[str, type]) -> dict[str, Any]:
+    """A stored config's fields, its nested parts built as their dataclasses (JSON's lists as
+    tuples); unknown keys, at either level, are refused."""
+    unknown = set(data) - {f.name for f in fields(kind)}
+    if unknown:
+        raise ValueError(f"unknown config fields {sorted(unknown)}")
+    values = dict(data)
+    for name, part_kind in nested.items():
+        if name in values and isinstance(values[name], dict):
+            sub_unknown = set(values[name]) - {f.name for f in fields(part_kind)}
+            if sub_unknown:
+                raise ValueError(f"unknown {name} fields {sorted(sub_unknown)}")
+            part = {k: tuple(v) if isinstance(v, list) else v for k, v in values[name].items()}
+            values[name] = part_kind(**part)
+    return values
+
+
 @cache
 def _train_config_adapter() -> TypeAdapter[TrainConfig]:
     return TypeAdapter(TrainConfig)
@@ -367,6 +371,100 @@ def validate_train_config(data: dict[str, Any]) -> TrainConfig:
     "learning_rate")`); the checks of `__post_init__` are reported at the config's root.
     """
     return _train_config_adapter().validate_json(json.dumps(data), strict=True)
+
+
+# -- improving a policy with a person's corrections (worker.improve runs it) ------------
+
+IMPROVE_METHODS = ("bc", "gail")
+IMPROVABLE_ALGOS = frozenset({"gail", "bc"})
+"""Policies whose network GAIL's generator can continue from (an SB3 `ActorCriticPolicy`
+trained on demonstrations); "bc" retrains from scratch, whatever the parent."""
+
+
+@dataclass(frozen=True)
+class ImproveConfig:
+    """An improve job: one round of HG-DAgger. A person ran the parent policy and took over
+    where it went wrong; the steps they drove are the new expert labels. They are
+    aggregated with the parent's own demonstrations, and a policy is trained on the whole
+    (docs/training.md, "Improving a policy with corrections")."""
+
+    __pydantic_config__ = STRICT
+
+    parent_policy_id: Annotated[int, Field(ge=1, le=MAX_ID)]
+    """The policy the person corrected (its task is the job's)."""
+    dataset_version_id: Annotated[int, Field(ge=1, le=MAX_ID)]
+    """The frozen dataset version of the corrected rollouts: of each demo with intervention
+    flags only the steps the person drove count; a demo without flags (a take the person
+    drove alone) counts whole."""
+    base_dataset_version_id: Annotated[int, Field(ge=1, le=MAX_ID)] | None = None
+    """The demonstrations aggregated with the corrections. None: the parent's own, that is
+    the dataset version it was trained on, or for a policy improved before every version
+    its lineage names (HG-DAgger keeps all the data of the rounds before); none at all for
+    a policy trained without demos (PPO, TD3): then the corrections alone."""
+    method: Annotated[str, _one_of(*IMPROVE_METHODS)] = "bc"
+    """"bc": behavioural cloning from scratch on the aggregate (HG-DAgger's own learner);
+    "gail": the parent's network (a GAIL or BC policy) as GAIL's generator, trained on
+    for `gail_timesteps` with the aggregate as the expert's data. The default awaits a
+    measurement (docs/training.md)."""
+    seed: Seed = 0
+    bc: BCConfig = field(default_factory=BCConfig)
+    """The BC learner of method "bc" (its epochs, batch, network)."""
+    gail_timesteps: Steps = 100_000
+    """Method "gail": generator steps of the fine-tune. Every other setting of GAIL (envs,
+    PPO, discriminator, selection) is the parent's own training job's (the defaults when
+    that job is gone), without the BC warm start: the parent's network is the start. At
+    least one PPO rollout (`TrainConfig.min_timesteps`, 2,048 with the defaults)."""
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    """The new policy's evaluation, as a train job's."""
+    torch_threads: Annotated[int, Field(ge=1, le=256)] = 1
+    """As `TrainConfig.torch_threads`."""
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> ImproveConfig:
+        """The config of a stored job; unknown keys are refused, missing ones default."""
+        return cls(**_values_from_json(cls, data, {"bc": BCConfig, "eval": EvalConfig}))
+
+    def train_config(self, task: str, parent: TrainConfig | None = None) -> TrainConfig:
+        """What the job trains with, as a train job's config: the learner's, the
+        evaluation's and the new policy row's settings. "bc": BC with `bc`; "gail": the
+        parent's training settings (`parent`: the config that trained it, None: the
+        defaults) for `gail_timesteps` steps, with the generator's network shaped as the
+        parent's and no warm start. Raises ValueError when the budget is too small."""
+        common: dict[str, Any] = {
+            "task": task,
+            "seed": self.seed,
+            "dataset_version": self.dataset_version_id,
+            "eval": self.eval,
+            "torch_threads": self.torch_threads,
+        }
+        if self.method == "bc":
+            return TrainConfig(algo="bc", total_timesteps=1, bc=self.bc, **common)  # BC counts epochs
+        settings = parent if parent is not None else TrainConfig(algo="ppo", task=task)
+        # The generator continues the parent's network, so it has the parent's shape: a BC
+        # policy's is `bc.net_arch`, GAIL's generator's `ppo.net_arch`.
+        net_arch = settings.bc.net_arch if settings.algo == "bc" else settings.ppo.net_arch
+        return replace(
+            settings,
+            algo="gail",
+            total_timesteps=self.gail_timesteps,
+            ppo=replace(settings.ppo, net_arch=net_arch),
+            gail=replace(settings.gail, bc_warm_start_epochs=0),
+            **common,
+        )
+
+
+@cache
+def _improve_config_adapter() -> TypeAdapter[ImproveConfig]:
+    return TypeAdapter(ImproveConfig)
+
+
+def validate_improve_config(data: dict[str, Any]) -> ImproveConfig:
+    """The ImproveConfig of JSON-like `data`, checked strictly as `validate_train_config`
+    checks a TrainConfig (pydantic.ValidationError naming each bad field by its path)."""
+    return _improve_config_adapter().validate_json(json.dumps(data), strict=True)
 
 
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {

@@ -3,11 +3,13 @@
 Nothing is queued unless the config is complete and consistent. `JobRequest` itself
 checks every field of `config` against the job kind's config (a train job's against
 `app.jobs.config.TrainConfig`, field by field, with its types and ranges; an evaluation's
-against `EvalJobConfig`; an experiment's against `ExperimentJobConfig`), so that a bad
-field is a validation error naming it (`("config", "ppo", "learning_rate")`) before
-anything else runs. `submit_job` then checks what only the library knows: a dataset
-version that exists and holds demos of the task (for GAIL and BC), a known policy (for
-evaluations). The server only queues; a worker trains.
+against `EvalJobConfig`; an experiment's against `ExperimentJobConfig`; an improve job's
+against `ImproveConfig`), so that a bad field is a validation error naming it
+(`("config", "ppo", "learning_rate")`) before anything else runs. `submit_job` then
+checks what only the library knows: a dataset version that exists and holds demos of the
+task (for GAIL and BC), a known policy (for evaluations), the parent and the corrections
+of an improve job (`app.jobs.improve.plan_improve`). The server only queues; a worker
+trains.
 """
 
 from __future__ import annotations
@@ -27,8 +29,18 @@ from pydantic import (
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from app.jobs.config import DEMO_ALGOS, MAX_TIMESTEPS, TRAIN_PRESETS, EvalConfig, ExperimentConfig, TrainConfig
+from app.jobs.config import (
+    DEMO_ALGOS,
+    MAX_TIMESTEPS,
+    TRAIN_PRESETS,
+    EvalConfig,
+    ExperimentConfig,
+    ImproveConfig,
+    TrainConfig,
+    validate_improve_config,
+)
 from app.jobs.config import validate_train_config as _validate_train_config
+from app.jobs.improve import plan_improve
 from app.jobs.queue import JobQueue
 from app.library.demos import ConflictError, NotFoundError
 from app.library.policies import PolicyNotFoundError
@@ -42,11 +54,12 @@ CONFIG_MAX_BYTES = 64 * 1024
 class JobRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    kind: Literal["train", "eval", "experiment"] = "train"
+    kind: Literal["train", "eval", "experiment", "improve"] = "train"
     algo: Literal["gail", "ppo", "bc", "td3"] | None = None
     task: Literal["base", "full"] | None = None
     dataset_version: int | None = Field(default=None, ge=1, le=MAX_ROW_ID)
-    """A dataset version id: the demonstrations of GAIL and BC."""
+    """A dataset version id: the demonstrations of GAIL and BC; for kind improve, the
+    corrected rollouts."""
     total_timesteps: int | None = Field(default=None, ge=1, le=100_000_000)
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     preset: Literal["quick", "paper"] | None = None
@@ -55,9 +68,12 @@ class JobRequest(BaseModel):
     config: dict[str, Any] = Field(default_factory=dict)
     """The kind's config, at most 64 KiB of JSON. train: any other field of
     app.jobs.config.TrainConfig (nested ones as objects); eval: `eval`, `dynamics`,
-    `operator`; experiment: the fields of app.jobs.config.ExperimentConfig."""
+    `operator`; experiment: the fields of app.jobs.config.ExperimentConfig; improve:
+    `method` ("bc" or "gail"), `base_dataset_version_id`, `bc`, `gail_timesteps`, `eval`,
+    `torch_threads` (app.jobs.config.ImproveConfig)."""
     policy_id: int | None = Field(default=None, ge=1, le=MAX_ROW_ID)
-    """For kind eval: the policy to evaluate (none: the scripted expert of `task`)."""
+    """For kind eval: the policy to evaluate (none: the scripted expert of `task`); for kind
+    improve: the policy the person corrected."""
 
     @field_validator("config")
     @classmethod
@@ -121,6 +137,8 @@ def config_errors(request: JobRequest) -> list[InitErrorDetails]:
     try:
         if request.kind == "eval":
             EvalJobConfig.model_validate_json(json.dumps(request.config), strict=True)
+        elif request.kind == "improve":
+            return _improve_errors_of(request)
         elif request.kind == "experiment":
             experiment = ExperimentJobConfig.model_validate_json(json.dumps(request.config), strict=True)
             task = request.task or experiment.task
@@ -154,6 +172,57 @@ def _train_errors_of(request: JobRequest) -> list[InitErrorDetails]:
         _with_loc(item, item["loc"] if not item["loc"] or item["loc"][0] in given_beside else ("config", *item["loc"]))
         for item in error.errors()
     ]
+
+
+IMPROVE_BESIDE = {"parent_policy_id": "policy_id", "dataset_version_id": "dataset_version", "seed": "seed"}
+"""An improve job's config fields that the request gives beside `config`, by their names there."""
+IMPROVE_NEEDS = {"policy_id": "the policy to improve", "dataset_version": "the corrected rollouts' dataset version"}
+
+
+def _improve_errors_of(request: JobRequest) -> list[InitErrorDetails]:
+    def error(loc: tuple[str, ...], message: str) -> InitErrorDetails:
+        return InitErrorDetails(type=PydanticCustomError("improve_request", message), loc=loc, input=None)
+
+    errors = [
+        error((name,), f"an improve job takes no {name}: its task is the parent policy's, config.method its learner")
+        for name in ("algo", "task", "preset", "total_timesteps")
+        if getattr(request, name) is not None
+    ]
+    errors += [
+        error(("config", name), f"give {beside} beside config, not config.{name}")
+        for name, beside in IMPROVE_BESIDE.items()
+        if name in request.config
+    ]
+    errors += [
+        error((name,), f"an improve job needs {name} ({what})")
+        for name, what in IMPROVE_NEEDS.items()
+        if getattr(request, name) is None
+    ]
+    if errors:
+        return errors
+    try:
+        validate_improve_config(_improve_values(request))
+    except ValidationError as invalid:
+        beside = {name: (field,) for name, field in IMPROVE_BESIDE.items()}
+        return [
+            _with_loc(item, beside.get(str(item["loc"][0]), ("config", *item["loc"])) if item["loc"] else ())
+            for item in invalid.errors()
+        ]
+    return []
+
+
+def _improve_values(request: JobRequest) -> dict[str, Any]:
+    return {
+        **request.config,
+        "parent_policy_id": request.policy_id,
+        "dataset_version_id": request.dataset_version,
+        "seed": request.seed,
+    }
+
+
+def improve_config(request: JobRequest) -> ImproveConfig:
+    """The improve job's config, validated (pydantic.ValidationError, a ValueError, if not)."""
+    return validate_improve_config(_improve_values(request))
 
 
 def _train_errors(values: dict[str, Any]) -> ValidationError | None:
@@ -202,6 +271,10 @@ def submit_job(studio: Studio, request: JobRequest) -> Job:
         return _submit_eval(studio, queue, request)
     if request.kind == "experiment":
         return _submit_experiment(queue, request)
+    if request.kind == "improve":
+        improve = improve_config(request)
+        plan_improve(studio, improve)  # NotFoundError: 404, ConflictError: 409, ValueError: 422
+        return queue.submit(JobKind.improve, improve.to_json())
     config = train_config(request)
     if config.algo in DEMO_ALGOS:
         assert config.dataset_version is not None

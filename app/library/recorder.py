@@ -52,7 +52,10 @@ class Recorder:
         input_fields: Sequence[str] = (),
         flush_steps: int | None = None,
         meta: dict[str, Any] | None = None,
+        policy_id: int | None = None,
     ) -> None:
+        """`policy_id`: the take is a rollout of that policy, which the operator may take
+        over: every step then says who drove it (`add_step(intervention=...)`)."""
         self.library = library
         self.task, self.start, self.operator, self.source = task, start, operator, source
         self.input_fields = tuple(input_fields)
@@ -65,6 +68,9 @@ class Recorder:
             "operator_input_fields": list(self.input_fields),
             **(meta or {}),
         }
+        self.policy_id = policy_id
+        if policy_id is not None:
+            self.meta["policy_id"] = policy_id
         self._action_size = len(ACTION_FIELDS[task])
         self.demo_id: int | None = None
         self._obs: list[np.ndarray] = []
@@ -73,6 +79,7 @@ class Recorder:
         self._infos: list[dict[str, Any]] = []
         self._timestamps: list[float] = []
         self._inputs: list[np.ndarray] = []
+        self._interventions: list[bool] = []
         self._terminal = False
         self._clock_start = 0.0
         self._finished = False
@@ -106,8 +113,10 @@ class Recorder:
         terminal: bool = False,
         operator_input: Sequence[float] | np.ndarray | None = None,
         timestamp: float | None = None,
+        intervention: bool = False,
     ) -> None:
-        """One env step: the action taken and what followed it.
+        """One env step: the action taken and what followed it; in a rollout,
+        `intervention` is True when the operator drove this step, not the policy.
 
         Raises `FlushError` when this step's periodic flush fails (the step is kept).
         """
@@ -134,6 +143,7 @@ class Recorder:
         self._rews.append(float(reward))
         self._infos.append(info)
         self._inputs.append(raw)
+        self._interventions.append(bool(intervention))
         now = time.monotonic() - self._clock_start
         self._timestamps.append(now if timestamp is None else float(timestamp))
         self._terminal = bool(terminal)
@@ -155,7 +165,13 @@ class Recorder:
             timestamps=np.array(self._timestamps),
             operator_input=np.array(self._inputs, dtype=np.float32).reshape(self.length, width),
             meta=dict(self.meta),
+            intervention=np.array(self._interventions, dtype=bool) if self.policy_id is not None else None,
         )
+
+    @property
+    def intervention_steps(self) -> int:
+        """The steps so far that the operator drove (in a rollout; 0 otherwise)."""
+        return sum(self._interventions) if self.policy_id is not None else 0
 
     def flush(self) -> None:
         """Write the take so far to its partial file (done every `flush_steps` steps)."""

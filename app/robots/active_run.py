@@ -18,6 +18,7 @@ from app.models import Run
 from app.robots.connection import AgentConnection
 from app.robots.registry import RobotConflictError
 from app.robots.runs import RunSeries
+from robot.agent import protocol as p
 
 if TYPE_CHECKING:
     from app.library.policies import PolicyRegistry
@@ -39,6 +40,9 @@ class ActiveRun:
     frame_every: int
     """Render a twin frame every this many steps (0: none)."""
     safety_events: list[dict[str, Any]] = field(default_factory=list)
+    """The safety layer's events and the operator's takeovers (`app.robots.takeover`), in order."""
+    takeover_open: p.TakeoverEvent | None = None
+    """The start of the takeover in progress, while the operator drives."""
     last_step: int = -1
     flushed_version: int = 0
     flushed_at: float = field(default_factory=time.monotonic)

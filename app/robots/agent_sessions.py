@@ -96,6 +96,8 @@ class AgentSessions:
                 await self.runs.on_run_finished(connection, message)
             case p.Safety():
                 await self.runs.on_safety(connection, message)
+            case p.TakeoverEvent():
+                await self.runs.on_takeover_event(connection, message)
             case p.DeployStatus():
                 await self.deploys.on_deploy_status(connection, message)
             case p.AgentError():

@@ -7,6 +7,7 @@ module of its own, around the state they share (`app.robots.hub_state`):
   (`app.robots.agent_sessions`, over `app.robots.connection`);
 - deploying a policy to a robot (`app.robots.deploys`);
 - runs, with their sim twin in lockstep (`app.robots.run_control`, `app.robots.active_run`);
+- an operator taking over a run from the Robot page (`app.robots.takeover`);
 - the status browsers watching a robot are sent (`app.robots.live_status`);
 - and here: sim-to-real campaigns (`app.robots.campaign`), the emergency stop, and
   what ends with a robot or with the studio.
@@ -37,6 +38,7 @@ from app.robots.registry import RobotConflictError, RobotRegistry
 from app.robots.run_control import RunControl
 from app.robots.run_request import RunRequest, same_start
 from app.robots.runs import RunStore
+from app.robots.takeover import Takeovers
 from robot.agent import protocol as p
 
 if TYPE_CHECKING:
@@ -60,6 +62,7 @@ class RobotHub:
         self.deploys = Deploys(self.state)
         self.run_control = RunControl(self.state)
         self.sessions = AgentSessions(self.state, self.deploys, self.run_control)
+        self.takeovers = Takeovers(self.state, studio.settings.teleop_mapping)
         self.recovered = self.runs.recover_interrupted()
 
     # -- the shared state, by the names the routes know ----------------------------------

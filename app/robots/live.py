@@ -53,6 +53,8 @@ class LiveStep(BaseModel):
     real: StepSample
     action: list[float]
     """The command the robot sent after its safety layer, one value per action field in [-1, 1]."""
+    driver: Literal["policy", "operator"] = "policy"
+    """Who chose this step's action: the policy, or an operator taking over (`app.robots.takeover`)."""
     sim: StepSample | None
     """The twin's step (its last one, held, once its episode ended); None for a run without a twin."""
     sim_ended: bool
@@ -67,6 +69,29 @@ class LiveSafety(BaseModel):
     step: int | None
 
 
+class LiveTakeover(BaseModel):
+    """An operator took over the run (`start`) or handed it back (`end`)."""
+
+    type: Literal["takeover"] = "takeover"
+    run_id: int
+    event: Literal["start", "end"]
+    step: int
+    """`start`: the first step the operator drove; `end`: the last one."""
+    steps: int
+    """`end`: the steps this takeover drove (0 for `start`)."""
+    reason: str
+    """`end`: `released`, `stale` (no input for 250 ms) or `run_ended`."""
+
+
+class TakeoverLog(BaseModel):
+    """One takeover of a run, as its row keeps it (`app.robots.takeover.takeover_entry`)."""
+
+    started_step: int
+    ended_step: int
+    steps: int
+    reason: str
+
+
 class LiveRunFinished(BaseModel):
     type: Literal["run_finished"] = "run_finished"
     run_id: int
@@ -76,6 +101,10 @@ class LiveRunFinished(BaseModel):
     steps: int
     total_reward: float | None
     sim_total_reward: float | None
+    takeovers: list[TakeoverLog] = []
+    """The operator's takeovers of the run, in order."""
+    operator_steps: int = 0
+    """The steps an operator drove, of `steps`."""
 
 
 class LiveSubscriber:

@@ -6,7 +6,8 @@ The studio creates the row, builds the run's sim twin (`app.robots.shadow`, in
 telemetry message steps the twin once (in lockstep) and goes, with the twin's step, to
 the browsers watching (`app.robots.live`). The series are written to the run's file at
 least once a second and at the end (`app.robots.runs`). A run whose agent goes away is
-`failed`.
+`failed`. An operator's takeovers (`app.robots.takeover`) are logged on the run's row
+beside its safety events, one entry when each ends.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from app.robots.live_status import publish_status
 from app.robots.registry import RobotConflictError
 from app.robots.run_request import RunRequest, same_start
 from app.robots.runs import RunSeries
+from app.robots.takeover import takeover_entry, takeover_log
 from robot.agent import protocol as p
 
 log = logging.getLogger(__name__)
@@ -102,6 +104,7 @@ class RunControl:
                 step=message.step,
                 real=real,
                 action=list(message.action),
+                driver=message.driver,
                 sim=sim,
                 sim_ended=shadow.ended if shadow is not None else False,
                 sim_outcome=shadow.outcome if shadow is not None else None,
@@ -141,6 +144,26 @@ class RunControl:
             live.LiveSafety(
                 run_id=active.run_id if active else None, event=message.event, detail=message.detail, step=message.step
             ),
+        )
+
+    async def on_takeover_event(self, connection: AgentConnection, message: p.TakeoverEvent) -> None:
+        active = self._active_for(connection, message.run_id)
+        if message.event == "start":
+            active.takeover_open = message
+        else:
+            active.takeover_open = None
+            await self._log_takeover(active, message.step - message.steps + 1, message.step, message.reason)
+        self.state.live.publish(
+            connection.robot_id,
+            live.LiveTakeover(
+                run_id=active.run_id, event=message.event, step=message.step, steps=message.steps, reason=message.reason
+            ),
+        )
+
+    async def _log_takeover(self, active: ActiveRun, started_step: int, ended_step: int, reason: str) -> None:
+        active.safety_events.append(takeover_entry(started_step, ended_step, reason, utc_now().isoformat()))
+        active.run = await asyncio.to_thread(
+            self.state.runs.update, active.run_id, safety_events=list(active.safety_events)
         )
 
     async def on_run_finished(self, connection: AgentConnection, message: p.RunFinished) -> None:
@@ -295,6 +318,10 @@ class RunControl:
             await self._flush(active)
         except Exception:
             log.exception("run %s: writing the series failed", active.run_id)
+        if active.takeover_open is not None:  # the agent went away mid-takeover: it ends with the run
+            opened, active.takeover_open = active.takeover_open, None
+            ended = max(opened.step, active.last_step)
+            active.safety_events.append(takeover_entry(opened.step, ended, "run_ended", utc_now().isoformat()))
         try:
             active.final = await asyncio.to_thread(
                 self.state.runs.update,
@@ -317,6 +344,7 @@ class RunControl:
                 del self.state.active[robot_id]
             active.done.set()
         final = active.final
+        takeovers = takeover_log(final.safety_events)
         self.state.live.publish(
             robot_id,
             live.LiveRunFinished(
@@ -327,6 +355,8 @@ class RunControl:
                 steps=final.steps,
                 total_reward=final.total_reward,
                 sim_total_reward=final.sim_total_reward,
+                takeovers=[live.TakeoverLog.model_validate(entry) for entry in takeovers],
+                operator_steps=sum(entry["steps"] for entry in takeovers),
             ),
         )
         await publish_status(self.state, robot_id)

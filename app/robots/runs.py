@@ -5,8 +5,9 @@ The file, `runs/run-<id:06d>.json` in the studio's storage (`app.core.storage`),
     {"format": 1, "run_id": 7, "sim_outcome": "success" | null,
      "real": {"t": [...], "x": [...], "y": [...], "area": [...], "visible": [...],
               "pose_x": [...], "pose_y": [...], "yaw": [...], "pan": [...], "tilt": [...],
-              "reward": [...], "action": [[...], ...], "inference_ms": [...], "loop_ms": [...]},
-     "sim":  {the same keys but `action`, `inference_ms` and `loop_ms`}}
+              "reward": [...], "action": [[...], ...], "driver": [...], "inference_ms": [...],
+              "loop_ms": [...]},
+     "sim":  {the same keys but `action`, `driver`, `inference_ms` and `loop_ms`}}
 
 one entry per control step: framing in the paper's units (frame 120 x 80, area in
 percent), pose in metres and radians in the world frame (subject at the origin), `t`
@@ -15,7 +16,8 @@ it may be shorter or longer than the real one, and the two are compared over the
 common prefix (`app.robots.sim2real`). The file is replaced atomically (in a folder: a
 temporary file, fsync, rename; in S3: one PUT), at least once a second while the run
 is in progress and once at its end, so that a killed server loses at most the last
-second of a run.
+second of a run. `driver` says who chose each real step's action: `policy`, or `operator`
+while someone took over (`app.robots.takeover`); files from before takeovers lack it.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from robot.agent.protocol import Telemetry
 
 SERIES_FORMAT = 1
 SAMPLE_FIELDS = ("t", "x", "y", "area", "visible", "pose_x", "pose_y", "yaw", "pan", "tilt", "reward")
-REAL_ONLY_FIELDS = ("action", "inference_ms", "loop_ms")
+REAL_ONLY_FIELDS = ("action", "driver", "inference_ms", "loop_ms")
 INTERRUPTED_REASON = "the studio stopped during the run; its series hold what was saved until then"
 
 
@@ -107,6 +109,7 @@ class RunSeries:
         sample = StepSample.from_telemetry(telemetry)
         _append(self.real, sample)
         self.real["action"].append(list(telemetry.action))
+        self.real["driver"].append(telemetry.driver)
         self.real["inference_ms"].append(telemetry.inference_ms)
         self.real["loop_ms"].append(telemetry.loop_ms)
         self.version += 1

@@ -7,12 +7,20 @@ telemetry, and the step's JPEG follows. The latency of an input is the time from
 sending it to receiving the first frame whose telemetry echoes it (or a later input):
 the frame that reflects the command. The baseline of the same run is the socket's
 round trip (`ping` to `pong`).
+
+With a policy (`--policy DIR`, or a fresh untrained one), it then measures takeovers:
+the policy drives a rollout, and the client presses the dead-man for half a second at a
+time. A takeover's latency is the time from sending the first input with the dead-man
+held to receiving the first telemetry whose step the operator drove (`driver: "you"`):
+the robot obeying the pad. Its goal is one control step (33 ms) plus the socket's round
+trip of the same run. Hand-backs (release to `driver: "policy"`) are measured alike.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -20,6 +28,7 @@ import tempfile
 import threading
 import time
 import urllib.request
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -61,10 +70,36 @@ def _percentile(values: list[float], q: float) -> float:
     return round(float(np.percentile(values, q)), 2) if values else float("nan")
 
 
-def bench_teleop(seconds: float = 10.0) -> dict[str, Any]:
+def register_policy_folder(data_dir: Path, policy_folder: Path) -> int:
+    """Put an exported policy (`policy.onnx`, `contract.json`) into a library's registry."""
+    from app.core.config import Settings
+    from app.core.storage import sha256_of_file
+    from app.studio import Studio
+
+    studio = Studio(Settings(data_dir=data_dir))
+    try:
+        contract = json.loads((policy_folder / "contract.json").read_text())
+        policy = studio.policies.create(algo=str(contract.get("algo", "ppo")), task=contract["task"])
+        assert policy.id is not None
+        folder = studio.policies.folder(policy.id)
+        folder.mkdir(parents=True, exist_ok=True)
+        onnx = Path(shutil.copy(policy_folder / "policy.onnx", folder / "policy.onnx"))
+        (folder / "contract.json").write_text(json.dumps({**contract, "policy_id": policy.id}, indent=2))
+        files = {"onnx": onnx, "contract": folder / "contract.json"}
+        studio.policies.update(
+            policy.id, artifacts={name: {"file": f.name, "sha256": sha256_of_file(f)} for name, f in files.items()}
+        )
+        return policy.id
+    finally:
+        studio.close()
+
+
+def bench_teleop(seconds: float = 10.0, policy_folder: Path | None = None, takeovers: int = 20) -> dict[str, Any]:
+    """Free driving for `seconds`; then, given a policy, `takeovers` takeovers of its rollouts."""
     from websockets.sync.client import connect
 
     with tempfile.TemporaryDirectory(prefix="dolly-bench-teleop-") as folder:
+        policy_id = register_policy_folder(Path(folder), policy_folder) if policy_folder is not None else None
         port = _free_port()
         server = _start_server(folder, port)
         try:
@@ -72,6 +107,8 @@ def bench_teleop(seconds: float = 10.0) -> dict[str, Any]:
                 hello = json.loads(ws.recv())
                 report = _measure(ws, seconds)
                 report["frame"] = f"{hello['frame_width']} x {hello['frame_height']} JPEG with the overlay"
+                if policy_id is not None:
+                    report["takeover"] = _measure_takeovers(ws, policy_id, takeovers, 1000.0 / hello["control_hz"])
         finally:
             server.terminate()
             server.wait(timeout=30)
@@ -80,7 +117,74 @@ def bench_teleop(seconds: float = 10.0) -> dict[str, Any]:
         "fps": report["fps"] >= GOALS["fps"],
         "latency_p95_ms": report["latency_ms"]["p95"] <= GOALS["latency_p95_ms"],
     }
+    if "takeover" in report:
+        takeover = report["takeover"]
+        report["goals_met"]["takeover_p95_ms"] = takeover["latency_ms"]["p95"] <= takeover["goal_ms"]
     return report
+
+
+def _measure_takeovers(ws: Any, policy_id: int, presses: int, control_period_ms: float) -> dict[str, Any]:
+    """Press and release the dead-man during policy rollouts; the latency of each change of driver."""
+    origin = time.perf_counter()
+
+    def now_ms() -> float:
+        return (time.perf_counter() - origin) * 1000.0
+
+    hold_ms, input_period_s = 500.0, 1.0 / INPUT_HZ
+    ws.send(json.dumps({"type": "rollout", "policy_id": policy_id, "start": "P3"}))
+    takeovers: list[float] = []
+    handbacks: list[float] = []
+    round_trips: list[float] = []
+    held = False
+    changed_at: float | None = None  # when the current press or release was sent, until it is obeyed
+    next_change = now_ms() + hold_ms
+    next_input = 0.0
+    deadline = now_ms() + presses * 2 * hold_ms * 4 + 10_000
+    while len(takeovers) < presses and now_ms() < deadline:
+        t = now_ms()
+        if t >= next_change and changed_at is None:
+            held, changed_at, next_change = not held, t, t + hold_ms
+        if t >= next_input:
+            buttons = [0, 0, 0, 0, 1 if held else 0, 0]
+            ws.send(json.dumps({"type": "input", "axes": [0.0, -0.5, 0.0, 0.0], "buttons": buttons, "t": t}))
+            if int(t // 1000) != int((t - input_period_s * 1000) // 1000):
+                ws.send(json.dumps({"type": "ping", "t": t}))
+            next_input = t + input_period_s * 1000
+        try:
+            message = ws.recv(timeout=max(0.001, (next_input - now_ms()) / 1000))
+        except TimeoutError:
+            continue
+        arrived = now_ms()
+        if isinstance(message, bytes):
+            continue
+        body = json.loads(message)
+        if body["type"] == "pong":
+            round_trips.append(arrived - body["t"])
+        elif body["type"] == "telemetry":
+            if body["recording"]["state"] == "stopped":  # the rollout's episode ended: start another
+                ws.send(json.dumps({"type": "discard"}))
+                ws.send(json.dumps({"type": "rollout", "policy_id": policy_id, "start": "P3"}))
+                changed_at, held = None, False
+                continue
+            if changed_at is not None and body["driver"] == ("you" if held else "policy"):
+                (takeovers if held else handbacks).append(arrived - changed_at)
+                changed_at = None
+        elif body["type"] == "error":
+            raise RuntimeError(f"the rollout failed: {body['message']}")
+    ws.send(json.dumps({"type": "discard"}))
+    round_trip_p50 = _percentile(round_trips, 50)
+    return {
+        "presses": len(takeovers),
+        "latency_ms": {
+            "p50": _percentile(takeovers, 50),
+            "p95": _percentile(takeovers, 95),
+            "max": round(max(takeovers), 2) if takeovers else float("nan"),
+        },
+        "hand_back_ms": {"p50": _percentile(handbacks, 50), "p95": _percentile(handbacks, 95)},
+        "round_trip_ms": {"p50": round_trip_p50, "samples": len(round_trips)},
+        "control_step_ms": round(control_period_ms, 2),
+        "goal_ms": round(control_period_ms + round_trip_p50, 2),
+    }
 
 
 def _measure(ws: Any, seconds: float) -> dict[str, Any]:
@@ -174,5 +278,21 @@ def format_teleop_report(report: dict[str, Any]) -> str:
             f"input-to-frame        p50 {latency['p50']:7.2f} ms   p95 {latency['p95']:7.2f} ms   "
             f"goal p95 <= 50 ms: {'met' if met['latency_p95_ms'] else 'NOT met'}",
             f"socket round trip     p50 {baseline['p50']:7.2f} ms   p95 {baseline['p95']:7.2f} ms (baseline)",
+            *_takeover_lines(report),
         ]
     )
+
+
+def _takeover_lines(report: dict[str, Any]) -> list[str]:
+    if "takeover" not in report:
+        return []
+    takeover = report["takeover"]
+    latency, back = takeover["latency_ms"], takeover["hand_back_ms"]
+    met = report["goals_met"]["takeover_p95_ms"]
+    return [
+        f"takeover (pad press to the robot obeying, {takeover['presses']} presses)   p50 {latency['p50']:7.2f} ms   "
+        f"p95 {latency['p95']:7.2f} ms   max {latency['max']:7.2f} ms",
+        f"    goal p95 <= one control step ({takeover['control_step_ms']:.1f} ms) + round trip "
+        f"({takeover['round_trip_ms']['p50']:.2f} ms) = {takeover['goal_ms']:.2f} ms: {'met' if met else 'NOT met'}",
+        f"hand-back (release to the policy driving)   p50 {back['p50']:7.2f} ms   p95 {back['p95']:7.2f} ms",
+    ]

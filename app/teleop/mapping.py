@@ -81,3 +81,17 @@ def target_action(task: str, axes: list[float], mapping: StickMapping) -> list[f
 def rate_limited(previous: list[float], target: list[float], max_change: float) -> list[float]:
     """Move each value of `previous` towards `target` by at most `max_change`."""
     return [p + max(-max_change, min(max_change, t - p)) for p, t in zip(previous, target, strict=True)]
+
+
+def axes_for_action(task: str, action: list[float], mapping: StickMapping, n_axes: int = 4) -> list[float]:
+    """The stick positions that ask for `action`: `target_action`'s inverse, so a scripted
+    operator drives through the same mapping, deadzone and dead-man as a person's pad."""
+    axes = [0.0] * max(n_axes, 1 + max(mapping.binding(f).axis for f in ACTION_FIELDS[task]))
+    for field, value in zip(ACTION_FIELDS[task], action, strict=True):
+        binding = mapping.binding(field)
+        wanted = -value if binding.invert else value
+        magnitude = min(abs(wanted), 1.0)
+        if magnitude > 0:
+            stick = mapping.deadzone + magnitude * (1.0 - mapping.deadzone)
+            axes[binding.axis] = stick if wanted > 0 else -stick
+    return axes

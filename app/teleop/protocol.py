@@ -20,6 +20,8 @@ MAX_BUTTONS = 32
 CLOSE_BUSY = 4409
 """Close code when another tab is already driving the robot."""
 CLOSE_TOO_BIG = 1009
+MAX_POLICY_ID = 2**31 - 1
+"""The largest id a policy row can have (an SQL integer)."""
 
 # -- client to server -------------------------------------------------------------------
 
@@ -64,6 +66,19 @@ class RecordMessage(_Message):
     """Who is driving (stored with the demo)."""
 
 
+class RolloutMessage(_Message):
+    """Run a registered policy from the chosen start and record it as a take.
+
+    The policy drives; holding the dead-man (or a keyboard drive key) takes over from the
+    next step, and releasing it hands back. The session switches to the policy's task.
+    Each recorded step says who drove it (the demo's `intervention` flags)."""
+
+    type: Literal["rollout"] = "rollout"
+    policy_id: int = Field(ge=1, le=MAX_POLICY_ID)
+    start: str = Field(default="P3", pattern="^(P[1-5]|random)$")
+    operator: str = Field(default="", max_length=64)
+
+
 class StopMessage(_Message):
     """End the take; save or discard it next."""
 
@@ -91,6 +106,7 @@ ClientMessage = Annotated[
     | ResetMessage
     | TaskMessage
     | RecordMessage
+    | RolloutMessage
     | StopMessage
     | SaveMessage
     | DiscardMessage
@@ -149,6 +165,12 @@ class RecordingTelemetry(BaseModel):
     storage_error: str | None = None
     """Why the take cannot be written, from the failed flush until a retry succeeds (or
     the take is saved or discarded); None while the storage is fine."""
+    intervention_steps: int = 0
+    """In a policy rollout: the steps of the take so far that the operator drove."""
+
+
+Driver = Literal["you", "policy"]
+"""Who chose this step's action: the operator's controller, or the policy of a rollout."""
 
 
 class InputTelemetry(BaseModel):
@@ -181,6 +203,11 @@ class Telemetry(BaseModel):
     outcome: str | None
     recording: RecordingTelemetry
     input: InputTelemetry
+    driver: Driver = "you"
+    """Who drove this step: "policy" while a rollout's policy drives, "you" when the
+    operator drives (always, outside a rollout)."""
+    policy_id: int | None = None
+    """The policy of the rollout in progress (None outside one)."""
 
 
 class Hello(BaseModel):

@@ -11,6 +11,13 @@ stands still and nothing is lost: the gamepad was unplugged mid-take, until it i
 or the take's periodic flush failed, until a retry succeeds), `stopped` (the take
 ended, by the operator or by the episode: save or discard it).
 
+A rollout (`rollout` message) is a take that a registered policy drives: each step the
+policy acts on the observation, unless the operator holds the dead-man (or a keyboard
+drive key), when the controller's action replaces the policy's from that step on, rate
+limited from the action the robot had; releasing hands back. Every recorded step says
+who drove it (the demo's `intervention` flags), and telemetry's `driver` says so live.
+Outside a take the policy does nothing: free driving is the operator's alone.
+
 A flush that fails does not end the session: the session logs it, tells the client
 once (an `error` with `about: "flush"`, from `pop_messages`), keeps the steps in memory
 and tries the flush again every `STORAGE_RETRY_S` on its clock; telemetry says
@@ -32,6 +39,8 @@ from app.library.recorder import FlushError, Recorder
 from app.models import DemoSource
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping, deadman_held, rate_limited, target_action
+from app.teleop.rollout import PolicyLoader, RolloutPolicyError
+from robot.agent.policy import OnnxPolicy
 from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS
 from robot.envs.dolly_in import DollyInEnv
 from robot.overlay import draw_framing_overlay
@@ -45,6 +54,8 @@ OPERATOR_INPUT_FIELDS = ("left_x", "left_y", "right_x", "right_y", "lb", "rb")
 """The raw controls stored with every recorded step."""
 HUD_COLOUR = (235, 235, 235)
 REC_COLOUR = (255, 60, 60)
+POLICY_COLOUR = (90, 200, 255)
+YOU_COLOUR = (255, 200, 60)
 STORAGE_RETRY_S = 1.0
 """While a take cannot be written, its flush is tried again this often (server clock,
 seconds): it resumes within a second of the folder coming back, and a failing disk or
@@ -66,8 +77,17 @@ class TeleopSession:
         start: str = "P3",
         clock: Callable[[], float] = time.monotonic,
         seed: int | None = None,
+        load_policy: PolicyLoader | None = None,
     ) -> None:
+        """`load_policy` gives rollouts their policy (`app.teleop.rollout.registry_loader`);
+        without it the session refuses rollouts."""
         self.library = library
+        self.load_policy = load_policy
+        self.policy: OnnxPolicy | None = None
+        """The policy of the rollout in progress (None outside one)."""
+        self.policy_id: int | None = None
+        """Its id in the registry (the rollout message's, which names the row)."""
+        self.driver: p.Driver = "you"
         self.mapping = mapping or StickMapping()
         self.clock = clock
         self.task = task
@@ -152,6 +172,8 @@ class TeleopSession:
                 return self._on_task(message)
             case p.RecordMessage():
                 return self._on_record(message)
+            case p.RolloutMessage():
+                return self._on_rollout(message)
             case p.StopMessage():
                 return self._on_stop(message)
             case p.SaveMessage():
@@ -184,21 +206,52 @@ class TeleopSession:
 
     def _on_record(self, message: p.RecordMessage) -> list[Any]:
         self._require_not_recording("start another take")
+        self._begin_take(message.operator, policy=None, policy_id=None)
+        return []
+
+    def _on_rollout(self, message: p.RolloutMessage) -> list[Any]:
+        self._require_not_recording("start a rollout")
+        if self.load_policy is None:
+            raise SessionError("this studio cannot run policies in teleop sessions")
+        try:
+            policy = self.load_policy(message.policy_id)
+        except RolloutPolicyError as error:
+            raise SessionError(str(error)) from None
+        if policy.task != self.task:
+            self.task = policy.task
+            self._make_env()
+        self.start = message.start
+        self._begin_take(message.operator, policy=policy, policy_id=message.policy_id)
+        return []
+
+    def _begin_take(self, operator: str, policy: OnnxPolicy | None, policy_id: int | None) -> None:
         self._reset()
+        self.policy, self.policy_id = policy, policy_id
+        self.driver = "policy" if policy is not None else "you"
         self.recorder = Recorder(
             self.library,
             self.task,
             start=self.env.start_pose.name if self.env.start_pose else self.start,
-            operator=message.operator,
+            operator=operator,
             source=DemoSource.teleop,
             input_fields=OPERATOR_INPUT_FIELDS,
+            policy_id=policy_id,
         )
         self.recorder.begin(self.obs, timestamp=0.0)
         self._record_started_at = self.clock()
         self._paused_for = 0.0
         self._clear_storage_error()
         self.state = "recording"
-        return []
+
+    def _end_take(self) -> None:
+        """Back to free driving after a save or a discard: the rollout's policy lets go."""
+        self.recorder = None
+        self.policy, self.policy_id = None, None
+        self.driver = "you"
+        self.state = "idle"
+        self.paused_reason = None
+        self._clear_storage_error()
+        self._reset()
 
     def _on_stop(self, message: p.StopMessage) -> list[Any]:
         if self.state not in ("recording", "paused"):
@@ -215,10 +268,7 @@ class TeleopSession:
         self.state = "stopped"  # a save that fails keeps the take here: save again, or discard
         self.paused_reason = None
         demo = self.recorder.save(tags=message.tags, rating=message.rating, notes=message.notes)
-        self.recorder = None
-        self.state = "idle"
-        self._clear_storage_error()
-        self._reset()
+        self._end_take()
         assert demo.id is not None
         return [p.Saved(demo_id=demo.id, steps=demo.length)]
 
@@ -236,11 +286,7 @@ class TeleopSession:
             replies.append(
                 p.Error(message=f"the take was discarded, but removing its files failed: {error}", about="discard")
             )
-        self.recorder = None
-        self.state = "idle"
-        self.paused_reason = None
-        self._clear_storage_error()
-        self._reset()
+        self._end_take()
         return replies
 
     # -- stepping ------------------------------------------------------------------------
@@ -266,11 +312,19 @@ class TeleopSession:
         self._update_pause(now)
         moving = self.state in ("idle", "recording") and not self.episode_over
         if moving:
-            if fresh and held and connected and self.latest is not None:
+            operator_drives = fresh and held and connected and self.latest is not None
+            if operator_drives and self.latest is not None:
                 target = target_action(self.task, self.latest.axes, self.mapping)
                 self.action = rate_limited(self.action, target, self.mapping.max_change_per_step)
+                self.driver = "you"
+            elif self.policy is not None and self.state == "recording":
+                # The rollout's policy drives whenever the operator does not (released, or
+                # input gone stale): it needs no pad to go on.
+                self.action = [float(a) for a in self.policy.act(self.obs)]
+                self.driver = "policy"
             else:
                 self.action = [0.0] * len(self.action)  # stale input or dead-man released: stop now
+                self.driver = "you"
             self._step(now)
         return self._telemetry(now, fresh, held, connected), self._frame(now)
 
@@ -350,6 +404,7 @@ class TeleopSession:
                     terminal=terminated,
                     operator_input=raw,
                     timestamp=self._take_time(now),
+                    intervention=self.driver == "you",
                 )
             except FlushError as error:  # the step is kept; the take pauses until it can be written
                 self._storage_failed(now, error)
@@ -388,6 +443,7 @@ class TeleopSession:
             demo_id=recorder.demo_id if recorder else None,
             paused_reason=self.paused_reason if self.state == "paused" else None,
             storage_error=self.storage_error if recorder else None,
+            intervention_steps=recorder.intervention_steps if recorder else 0,
         )
         return p.Telemetry(
             step=self.step_count,
@@ -416,6 +472,8 @@ class TeleopSession:
                 t=self.latest.t if self.latest else None,
                 source=self.latest.source if self.latest else "none",
             ),
+            driver=self.driver,
+            policy_id=self.policy_id,
         )
 
     def _frame(self, now: float) -> bytes:
@@ -427,6 +485,9 @@ class TeleopSession:
         frame[:camera_height] = view
         status = f"{self.task.upper()}  {self.start}  step {self.step_count}"
         cv2.putText(frame, status, (6, FRAME_HEIGHT - 9), cv2.FONT_HERSHEY_SIMPLEX, 0.38, HUD_COLOUR, 1, cv2.LINE_AA)
+        if self.policy is not None:
+            driver, colour = ("POLICY", POLICY_COLOUR) if self.driver == "policy" else ("YOU", YOU_COLOUR)
+            cv2.putText(frame, driver, (150, FRAME_HEIGHT - 9), cv2.FONT_HERSHEY_SIMPLEX, 0.38, colour, 1, cv2.LINE_AA)
         if self.state in ("recording", "paused") and self.recorder is not None:
             label = f"REC {self._take_time(now):5.1f}s" if self.state == "recording" else "PAUSED"
             cv2.circle(frame, (FRAME_WIDTH - 92, FRAME_HEIGHT - 13), 5, REC_COLOUR, -1, cv2.LINE_AA)

@@ -6,7 +6,10 @@ exponential backoff when the studio goes away. On `deploy` it downloads the ONNX
 and the contract with its token, checks both (`robot.agent.policy`), keeps them on disk
 (so a restart of the studio or of the agent keeps the deployed policy) and reports
 ready or the reason it refused. On `run` it runs the control loop in a thread of its
-own; `estop` stops the robot from the network thread at once.
+own; `estop` stops the robot from the network thread at once. `takeover` hands the
+operator's command to the loop of the run in progress (`robot.agent.takeover`); one the
+loop cannot take (another run, the wrong number of action values) is refused with an
+`error`, at most once a second, and changes nothing.
 
 `shutdown` (SIGTERM) is never held up by the studio: whatever the connection is doing
 (opening, waiting for the welcome, in its reconnect backoff), the agent drops it within
@@ -49,16 +52,21 @@ from robot.agent.protocol import (
     Run,
     RunFinished,
     StudioError,
+    Takeover,
     Welcome,
     parse_studio_message,
 )
 from robot.agent.safety import SafetyLimits
+from robot.agent.takeover import TakeoverLimits
 from robot.config import TaskConfig
 
 log = logging.getLogger("dolly.agent")
 OUTBOX_SIZE = 2048
 """Messages waiting for the network; past it, frames are dropped first (telemetry next)."""
 DOWNLOAD_LIMIT_BYTES = 64 * 1024 * 1024
+TAKEOVER_REFUSAL_EVERY_S = 1.0
+"""A refused takeover is answered (and logged) at most this often: a browser holding the
+dead-man sends 20 to 60 a second, and one answer says all there is to say."""
 STOP_GRACE_S = 2.0
 """On shutdown, how long the connection has to close cleanly (the studio answers the close)
 before it is dropped; also websockets' close timeout."""
@@ -79,6 +87,8 @@ class AgentOptions:
     backoff_initial_s: float = 0.5
     backoff_max_s: float = 10.0
     limits: SafetyLimits | None = None
+    takeover: TakeoverLimits | None = None
+    """When an operator's takeover goes stale, and how fast their command may change."""
 
 
 def websocket_url(studio_url: str) -> str:
@@ -113,6 +123,7 @@ class Agent:
         self._outbox: asyncio.Queue[Any] | None = None
         self.dropped = 0
         self._deploys: set[asyncio.Task[None]] = set()
+        self._takeover_refused_at = -float("inf")
         self.options.state_dir.mkdir(parents=True, exist_ok=True)
         self._load_kept_policy()
 
@@ -134,7 +145,9 @@ class Agent:
         if self.control is not None:
             self.control.close()
         self.policy = policy
-        self.control = ControlLoop(self.backend, policy, self._emit, self.options.limits, self.config)
+        self.control = ControlLoop(
+            self.backend, policy, self._emit, self.options.limits, self.config, self.options.takeover
+        )
 
     # -- outbound ------------------------------------------------------------------------
     def _emit(self, message: Any) -> None:
@@ -311,6 +324,8 @@ class Agent:
                 task.add_done_callback(self._deploys.discard)
             elif isinstance(message, Run):
                 self._start_run(message)
+            elif isinstance(message, Takeover):
+                self.takeover(message)
             elif isinstance(message, StudioError):
                 log.warning("studio: %s", message.detail)
 
@@ -320,6 +335,22 @@ class Agent:
             self.control.estop(reason)
         else:
             self.backend.stop()
+
+    def takeover(self, order: Takeover) -> None:
+        """Hand the operator's command to the run in progress; refuse (with a reason, never
+        raising) one it cannot take."""
+        control = self.control
+        reason = control.takeover.offer(order) if control is not None else "takeover refused: no policy is deployed"
+        if reason is None:
+            return
+        now = time.monotonic()
+        if now - self._takeover_refused_at < TAKEOVER_REFUSAL_EVERY_S:
+            return
+        self._takeover_refused_at = now
+        log.warning("%s", reason)
+        # The run id it was for, so that the studio never reads it as the refusal of a run it
+        # has just started (`AgentError.run_id`).
+        self._enqueue(AgentError(run_id=order.run_id, detail=reason))
 
     def _download(self, path: str) -> bytes:
         url = urljoin(self.options.studio_url.rstrip("/") + "/", path.lstrip("/"))
@@ -381,6 +412,7 @@ class Agent:
                 finished = control.run(order)
             except Exception as error:  # the robot is stopped by the loop's finally
                 log.exception("run %s failed", order.run_id)
+                control.takeover.end()
                 finished = RunFinished(
                     run_id=order.run_id, outcome="stopped", reason=f"error: {error}"[:500], steps=0, total_reward=0.0
                 )

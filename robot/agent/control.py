@@ -1,8 +1,9 @@
 """The control loop: one run of a deployed policy on a robot, at the contract's rate.
 
 Each period: the observation from the robot (`ShotTracker`, exactly the training
-observation), the policy's action, the safety layer's clamp, the command to the
-robot, then the shot's score and the safety checks. The loop emits one telemetry
+observation), the policy's action (or the operator's, while they take over from the
+studio: `robot.agent.takeover`), the safety layer's clamp, the command to the robot,
+then the shot's score and the safety checks. The loop emits one telemetry
 message a step and a JPEG frame at `frame_hz`; a watchdog thread stops the robot
 when a period overruns the deadline, whatever the loop is stuck in.
 """
@@ -19,6 +20,7 @@ import numpy as np
 from robot.agent.backend import RobotBackend
 from robot.agent.policy import OnnxPolicy
 from robot.agent.protocol import (
+    Driver,
     Frame,
     FramingSample,
     PoseSample,
@@ -26,9 +28,11 @@ from robot.agent.protocol import (
     RunFinished,
     RunStarted,
     Safety,
+    TakeoverEvent,
     Telemetry,
 )
 from robot.agent.safety import SafetyEventRecord, SafetyLayer, SafetyLimits, Watchdog
+from robot.agent.takeover import OperatorTakeover, TakeoverLimits, rate_limited
 from robot.config import RewardCoefficients, TaskConfig
 from robot.dynamics import action_from_command, action_scales, command_from_action
 from robot.framing import Framing
@@ -62,6 +66,7 @@ class ControlLoop:
         emit: Emit,
         limits: SafetyLimits | None = None,
         config: TaskConfig | None = None,
+        takeover: TakeoverLimits | None = None,
     ) -> None:
         self.backend, self.policy, self.emit = backend, policy, emit
         self.config = config or TaskConfig()
@@ -74,6 +79,8 @@ class ControlLoop:
         """When the robot was last told to stop (monotonic), for the e-stop's latency."""
         self.deadline_s = self.safety.limits.deadline_for(self.dt_s)
         self.watchdog = Watchdog(self.deadline_s, self._on_watchdog)
+        self.takeover = OperatorTakeover(takeover)
+        """The operator's takeover of the run in progress (`offer` it from any thread)."""
 
     # -- stops from any thread -----------------------------------------------------------
     def estop(self, reason: str = "") -> None:
@@ -108,6 +115,13 @@ class ControlLoop:
     def _safety_event(self, run_id: int, step: int, record: SafetyEventRecord) -> None:
         self.emit(Safety(run_id=run_id, event=record.event, detail=record.detail, step=step))  # type: ignore[arg-type]
 
+    def _takeover_started(self, run_id: int, step: int, t: float) -> None:
+        self.emit(TakeoverEvent(run_id=run_id, event="start", step=step, t=t))
+
+    def _takeover_ended(self, run_id: int, first: int, last_step: int, t: float, reason: str) -> None:
+        steps = last_step - first + 1
+        self.emit(TakeoverEvent(run_id=run_id, event="end", step=last_step, t=t, steps=steps, reason=reason))  # type: ignore[arg-type]
+
     def run(self, order: Run, reward: RewardCoefficients | None = None) -> RunFinished:
         backend, policy, safety = self.backend, self.policy, self.safety
         realtime = order.realtime or backend.name != "twin"
@@ -118,11 +132,14 @@ class ControlLoop:
         observation = backend.get_observation()
         tracker.reset(observation.framing)
         self.stopped_at = None
+        self.takeover.begin(order.run_id, policy.action_size)  # before run_started: the studio forwards from then
         self.emit(RunStarted(run_id=order.run_id, start=order.start, seed=order.seed))
         frame_every = max(1, round(self.hz / order.frame_hz)) if order.frame_hz > 0 else 0
         if frame_every:
             self._frame(order.run_id, 0, observation.image, observation.framing)
         total, clamped, outcome, reason = 0.0, 0, "timeout", ""
+        previous = [0.0] * policy.action_size  # the last applied action: an operator's command ramps from it
+        takeover_from: int | None = None  # the first step of the takeover in progress, while the operator drives
         started = last = time.monotonic()
         next_tick = started + self.dt_s
         if realtime:
@@ -133,6 +150,20 @@ class ControlLoop:
                 tick = time.perf_counter()
                 action = policy.act(obs_vector)
                 inference_ms = (time.perf_counter() - tick) * 1000
+                # The policy runs every step whoever drives: the loop's timing stays the same,
+                # and handing back needs nothing to warm up.
+                wanted = self.takeover.state()
+                step = tracker.steps + 1
+                if wanted.action is not None:
+                    if takeover_from is None:
+                        takeover_from = step
+                        self._takeover_started(order.run_id, step, time.monotonic() - started)
+                    limit = self.takeover.limits.max_change_per_step
+                    action = np.asarray(rate_limited(previous, wanted.action, limit), dtype=np.float32)
+                elif takeover_from is not None:
+                    self._takeover_ended(order.run_id, takeover_from, step - 1, last - started, wanted.why_not)
+                    takeover_from = None
+                driver: Driver = "policy" if takeover_from is None else "operator"
                 command, event = safety.filter(command_from_action(action, self._scales))
                 if event is not None and event.stops:
                     outcome, reason = "stopped", event.event
@@ -149,6 +180,7 @@ class ControlLoop:
                 state = observation.state
                 position = (state.x_m, state.y_m) if observation.position_known else None
                 applied = action_from_command(command, self._scales, policy.action_size)
+                previous = applied
                 score = tracker.step(observation.framing, applied, position)
                 total += score.reward
                 now = time.monotonic()
@@ -162,6 +194,7 @@ class ControlLoop:
                             x=state.x_m, y=state.y_m, yaw=state.yaw_rad, pan=state.pan_rad, tilt=state.tilt_rad
                         ),
                         action=applied,
+                        driver=driver,
                         reward=score.reward,
                         inference_ms=inference_ms,
                         loop_ms=(sent_at - last) * 1000,
@@ -192,4 +225,7 @@ class ControlLoop:
             backend.stop()
             if self.stopped_at is None:  # not stopped from outside the loop (e-stop, watchdog)
                 self.stopped_at = time.monotonic()
+            self.takeover.end()
+            if takeover_from is not None and tracker.steps >= takeover_from:
+                self._takeover_ended(order.run_id, takeover_from, tracker.steps, last - started, "run_ended")
         return RunFinished(run_id=order.run_id, outcome=outcome, reason=reason, steps=tracker.steps, total_reward=total)

@@ -8,8 +8,10 @@ Both sides share these models: the agent (`robot.agent`) and the studio
 
 Agent to studio: `hello` (once, first), `heartbeat`, `deploy_status`, `run_started`,
 `telemetry` (every control step), `frame` (a JPEG, rate-limited), `safety` (a safety
-layer event), `run_finished`, `error`.
-Studio to agent: `welcome`, `deploy`, `run`, `estop`, `error`.
+layer event), `takeover_event` (the operator took over or handed back), `run_finished`,
+`error`.
+Studio to agent: `welcome`, `deploy`, `run`, `takeover` (the operator's command while
+they take over a run), `estop`, `error`.
 """
 
 from __future__ import annotations
@@ -27,8 +29,13 @@ CLOSE_REPLACED = 4409
 """Close code when the same robot connects again (the newer connection wins)."""
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
+ActionValue = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
+"""One action field's value: finite, in [-1, 1] (the policy's own range)."""
+MAX_ACTION_FIELDS = 8
 StartName = Annotated[str, Field(pattern="^(P[1-5]|left|centre|right|random|here)$")]
 """Where a run starts: a start position of `robot.starts`, or `here` (a real robot)."""
+Driver = Literal["policy", "operator"]
+"""Who chose a step's action: the deployed policy, or the operator taking over from the studio."""
 SAFETY_EVENTS = ("estop", "watchdog", "subject_lost", "studio_lost", "max_time", "clamped")
 SafetyEvent = Literal["estop", "watchdog", "subject_lost", "studio_lost", "max_time", "clamped"]
 STOPPING_EVENTS = frozenset({"estop", "watchdog", "subject_lost", "studio_lost", "max_time"})
@@ -110,8 +117,10 @@ class Telemetry(_Message):
     """Seconds since the run started (the agent's clock)."""
     framing: FramingSample
     pose: PoseSample
-    action: list[Finite] = Field(max_length=8)
+    action: list[Finite] = Field(max_length=MAX_ACTION_FIELDS)
     """The command sent after the safety layer, in [-1, 1] per contract field."""
+    driver: Driver = "policy"
+    """Who chose this step's action (before the safety layer, which filters either alike)."""
     reward: Finite
     """The handcrafted reward of this step (the paper scores real runs per step too)."""
     inference_ms: Finite = 0.0
@@ -134,6 +143,23 @@ class Safety(_Message):
     step: int | None = None
 
 
+class TakeoverEvent(_Message):
+    """The operator took over a run (`start`) or handed it back to the policy (`end`)."""
+
+    type: Literal["takeover_event"] = "takeover_event"
+    run_id: int
+    event: Literal["start", "end"]
+    step: int = Field(ge=0)
+    """`start`: the first step the operator drove; `end`: the last one."""
+    t: Finite
+    """Seconds since the run started (the agent's clock), at that step."""
+    steps: int = Field(default=0, ge=0)
+    """`end`: the steps the operator drove in this takeover (`step` - first step + 1)."""
+    reason: Literal["", "released", "stale", "run_ended"] = ""
+    """`end`: the dead-man was released, no takeover message came for `stale_s` (the
+    studio or the browser went quiet), or the run ended while the operator drove."""
+
+
 class RunFinished(_Message):
     type: Literal["run_finished"] = "run_finished"
     run_id: int
@@ -153,7 +179,16 @@ class AgentError(_Message):
 
 
 AgentMessage = Annotated[
-    Hello | Heartbeat | DeployStatus | RunStarted | Telemetry | Frame | Safety | RunFinished | AgentError,
+    Hello
+    | Heartbeat
+    | DeployStatus
+    | RunStarted
+    | Telemetry
+    | Frame
+    | Safety
+    | TakeoverEvent
+    | RunFinished
+    | AgentError,
     Field(discriminator="type"),
 ]
 
@@ -191,6 +226,24 @@ class Run(_Message):
     always runs in real time and ignores it."""
 
 
+class Takeover(_Message):
+    """The operator's command for the run in progress, sent while they take over.
+
+    While `held` and fresh (the latest takeover message is under `stale_s` old: 250 ms by
+    default, `robot.agent.takeover.TakeoverLimits`), the control loop drives with `action`
+    instead of the policy's, rate-limited per step and through the same safety layer;
+    `held: false`, or no takeover message for `stale_s`, hands back to the policy."""
+
+    type: Literal["takeover"] = "takeover"
+    run_id: int
+    """The run it is for: a takeover for any other run is refused."""
+    held: bool
+    """The operator holds the dead-man (LB or RB, or a keyboard drive key)."""
+    action: list[ActionValue] = Field(default_factory=list, max_length=MAX_ACTION_FIELDS)
+    """While held: one value per action field of the deployed policy (throttle, steering
+    [, pan, tilt]), in [-1, 1]; ignored otherwise."""
+
+
 class EStop(_Message):
     type: Literal["estop"] = "estop"
     reason: str = Field(default="", max_length=500)
@@ -201,7 +254,7 @@ class StudioError(_Message):
     detail: str = Field(max_length=2000)
 
 
-StudioMessage = Annotated[Welcome | Deploy | Run | EStop | StudioError, Field(discriminator="type")]
+StudioMessage = Annotated[Welcome | Deploy | Run | Takeover | EStop | StudioError, Field(discriminator="type")]
 
 _AGENT_MESSAGES: TypeAdapter[Any] = TypeAdapter(AgentMessage)
 _STUDIO_MESSAGES: TypeAdapter[Any] = TypeAdapter(StudioMessage)

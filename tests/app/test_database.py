@@ -32,7 +32,7 @@ def test_the_migrated_schema_is_the_models_schema(studio):
     with studio.db.engine.connect() as connection:
         context = MigrationContext.configure(connection, opts={"compare_type": True})
         assert compare_metadata(context, SQLModel.metadata) == []
-        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0007"
+        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0008"
 
 
 def test_a_database_of_the_first_migration_upgrades_with_nothing_lost(unmigrated_settings):
@@ -74,7 +74,7 @@ def test_a_database_of_the_first_migration_upgrades_with_nothing_lost(unmigrated
         studio.close()
     engine = make_engine(url)
     with engine.connect() as connection:
-        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0007"
+        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0008"
         assert connection.execute(text("SELECT count(*) FROM demo_tags")).scalar() == 3
     engine.dispose()
 

@@ -276,3 +276,55 @@ def test_a_run_the_watchdog_stops_says_why_and_what_to_do(page, studio_up, agent
     run = api(studio_up, f"/api/runs?robot_id={robot_id}&include_series=false")["items"][-1]
     assert (run["status"], run["reason"]) == ("stopped", "watchdog")
     screenshot(page, "robot-watchdog-stop")
+
+
+def test_an_operator_takes_over_a_running_robot_with_the_gamepad(page, studio_up, agent_of):
+    """Holding LB on the (virtual) pad during a run: the robot drives with the sticks, the Run
+    panel says "you"; letting go hands back to the policy; the run logs one takeover."""
+    from playwright.sync_api import expect
+
+    policy_id = register_policy(studio_up.data_dir)
+    page.goto(f"{studio_up.url}/#/robot")
+    page.get_by_test_id("robot-name").fill("e2e-takeover")
+    page.get_by_test_id("robot-backend").select_option("twin")
+    page.get_by_test_id("robot-register").click()
+    token = page.get_by_test_id("robot-token").inner_text().strip()
+    robot_id = next(r["id"] for r in api(studio_up, "/api/robots")["items"] if r["name"] == "e2e-takeover")
+    agent_of(studio_up, token, "e2e-takeover")
+    row = page.locator(f'[data-testid="robot-row"][data-robot-id="{robot_id}"]')
+    expect(row.get_by_test_id("robot-online")).to_have_attribute("data-online", "true")
+    row.click()
+    selected = page.get_by_test_id("robot-selected")
+    expect(selected).to_have_attribute("data-robot-id", str(robot_id))
+    page.get_by_test_id("deploy-policy").select_option(str(policy_id))
+    page.get_by_test_id("deploy-button").click()
+    expect(selected.get_by_test_id("deploy-status")).to_have_attribute("data-status", "ready")
+    page.get_by_test_id("run-start").select_option("P3")
+    page.get_by_test_id("run-button").click()
+    expect(page.get_by_test_id("run-status")).to_have_text("running")
+    assert step_reached(page, 5) is not None
+    driver = page.get_by_test_id("run-driver")
+    expect(driver).to_have_text("policy")
+    expect(page.get_by_test_id("takeover-hint")).to_contain_text("Hold LB or RB")
+
+    # LB held, the sticks centred: the operator holds the robot still while the policy would drive.
+    page.evaluate("window.__pad.set([0, 0, 0, 0], true)")
+    expect(driver).to_have_text("you")
+    expect(page.get_by_test_id("takeover-hint")).to_contain_text("You are driving (gamepad)")
+    held_from = step_reached(page, 0)
+    assert held_from is not None and step_reached(page, held_from + 10) is not None
+    screenshot(page, "robot-takeover")
+    page.evaluate("window.__pad.set([0, 0, 0, 0], false)")
+    expect(driver).to_have_text("policy")
+    expect(page.get_by_test_id("live-events")).to_contain_text("handed back to the policy")
+
+    page.get_by_test_id("estop").click()
+    expect(page.get_by_test_id("run-status")).to_have_text("stopped")
+    takeovers = page.get_by_test_id("run-takeovers")
+    expect(takeovers).to_have_attribute("data-count", "1")
+    expect(takeovers).to_contain_text("1 takeover")
+    expect(page.get_by_test_id("run-takeover")).to_contain_text("released")
+    run = api(studio_up, f"/api/runs?robot_id={robot_id}&include_series=false")["items"][-1]
+    assert [t["reason"] for t in run["takeovers"]] == ["released"], run
+    assert run["operator_steps"] >= 10 and 0 < run["operator_share"] < 1
+    screenshot(page, "robot-takeover-log")

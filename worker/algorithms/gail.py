@@ -26,6 +26,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.policies import BasePolicy
 
+from app.jobs.config import TrainConfig
 from app.models import JobPhaseName
 from worker.algorithms.base import Learner
 from worker.algorithms.bc import make_bc
@@ -35,6 +36,7 @@ from worker.algorithms.horizon import FailureIsAbsorbingVec
 from worker.algorithms.perturbation import ActuatorOffsetVec
 from worker.algorithms.ppo import make_ppo
 from worker.algorithms.selection import BestPolicySelection
+from worker.context import JobContext
 
 DISC_STATS = ("disc_loss", "disc_acc", "disc_acc_expert", "disc_acc_gen", "disc_entropy")
 
@@ -105,6 +107,19 @@ class GAILLearner(Learner):
     warm_start_metrics: dict[str, float] | None = None
     """The evaluation of the BC warm start alone (its headline figures), when there is one."""
 
+    def __init__(
+        self,
+        config: TrainConfig,
+        ctx: JobContext,
+        demonstrations: list[Any] | None = None,
+        start_from: dict[str, torch.Tensor] | None = None,
+    ) -> None:
+        super().__init__(config, ctx, demonstrations)
+        self.start_from = start_from
+        """A trained policy's weights (an `ActorCriticPolicy`'s state dict, of the shape
+        `config.ppo.net_arch` makes) for the generator to start from instead of a fresh
+        network or a warm start: an improve job's fine-tune of its parent."""
+
     def train(self) -> None:
         config, ctx, settings = self.config, self.ctx, self.config.gail
         torch.manual_seed(config.seed)
@@ -122,7 +137,10 @@ class GAILLearner(Learner):
             ctx.log(f"resumed from the checkpoint at {self.gen_algo.num_timesteps} steps")
         else:
             self.gen_algo = make_ppo(venv, config.ppo, config.seed)
-            if settings.bc_warm_start_epochs > 0:
+            if self.start_from is not None:
+                self.gen_algo.policy.load_state_dict(self.start_from)
+                ctx.log("the generator starts from the trained policy's network")
+            elif settings.bc_warm_start_epochs > 0:
                 self._warm_start()
         self.reward_net = make_discriminator(
             venv.observation_space, venv.action_space, config.task, settings.disc_inputs, settings.reward_net_arch
@@ -145,6 +163,11 @@ class GAILLearner(Learner):
         if settings.failures == "absorbing":
             trainer.venv_train = FailureIsAbsorbingVec(trainer.venv_train, config.ppo.gamma)
             self.gen_algo.set_env(trainer.venv_train)
+        if self.start_from is not None and not state and self.selection.enabled:
+            # The policy it starts from is a candidate too: a fine-tune that only loses the
+            # shot (a fresh discriminator and critic can, early on) ends with what it began with.
+            point = self.selection.consider(0, self.gen_algo.policy)
+            ctx.log(f"selection at the start: framed {point['framed_rate']:.0%}, return {point['mean_return']:.2f}")
         disc: dict[str, float] = {}
         progress = ProgressCallback(
             ctx, config, config.total_timesteps, extra_values=lambda: dict(disc), selection=self.selection

@@ -87,7 +87,13 @@ def _queue(studio: Any) -> JobQueue:
 def create_job(studio: StudioDep, request: JobRequest) -> JobPublic:
     """Queue a job. A bad config (422, naming each bad field of `config` by its path), an
     unknown dataset version or policy (404) or a task the dataset's demos do not match
-    (409) answers 4xx, and nothing is queued."""
+    (409) answers 4xx, and nothing is queued.
+
+    `kind` "improve" learns from a person's corrections of policy `policy_id` (HG-DAgger):
+    `dataset_version` is the corrected rollouts' version, `config` holds `method` ("bc" or
+    "gail"), `base_dataset_version_id` (default: the parent's own demos) and the learner's
+    settings (app.jobs.config.ImproveConfig). A GAIL fine-tune of a policy that is not
+    GAIL's or BC's, or corrections with no step a person drove, answer 422."""
     try:
         job = submit_job(studio, request)
     except ValueError as error:

@@ -1,4 +1,8 @@
-"""/api/policies: the registry of trained policies, their metrics and artifacts."""
+"""/api/policies: the registry of trained policies, their metrics, artifacts and lineage.
+
+An improved policy (an improve job's: `POST /api/jobs` with kind "improve") names its
+parent and its lineage; `GET /api/policies/{id}/correction-datasets` lists the dataset
+versions the Policies page offers to improve a policy with."""
 
 from __future__ import annotations
 
@@ -12,8 +16,9 @@ from pydantic import BaseModel
 from app.api.deps import AdminOnly, StudioDep
 from app.api.stored_files import stored_file_response
 from app.core.storage import StorageKeyError
+from app.jobs.improve import CorrectionDataset, correction_datasets
 from app.library.policies import PolicyNotFoundError, readiness
-from app.models import Policy
+from app.models import Policy, PolicyLineage
 from app.robots.runs import RunStore
 from app.robots.sim2real import RunRecord, Sim2RealReport, make_report, to_markdown
 
@@ -42,11 +47,21 @@ class PolicyPublic(BaseModel):
     readiness: str
     """Why it is not ready ("frames 40% of evaluation shots, below 90%", "not evaluated",
     "no framed rate measured ..."); empty when it is."""
+    parent_policy_id: int | None = None
+    """The policy this one improves on (learning from a person's corrections), or None."""
+    lineage: PolicyLineage | None = None
+    """How an improved policy was made: its parent, the dataset versions it learned from
+    (the base ones, then the corrections), the method and the steps each gave."""
 
 
 class PolicyList(BaseModel):
     items: list[PolicyPublic]
     total: int
+
+
+class CorrectionDatasetList(BaseModel):
+    items: list[CorrectionDataset]
+    """Newest version first."""
 
 
 def _public(policy: Policy) -> PolicyPublic:
@@ -73,6 +88,18 @@ def get_policy(studio: StudioDep, policy_id: PolicyId) -> PolicyPublic:
         return _public(studio.policies.get(policy_id))
     except PolicyNotFoundError as error:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+
+
+@router.get("/{policy_id}/correction-datasets", response_model=CorrectionDatasetList)
+def get_correction_datasets(studio: StudioDep, policy_id: PolicyId) -> CorrectionDatasetList:
+    """The datasets whose newest version holds demos of the policy's task only, newest
+    version first, each with its corrected rollouts (all, and this policy's) and the steps
+    an improve job would learn from it: what to improve the policy with."""
+    try:
+        policy = studio.policies.get(policy_id)
+    except PolicyNotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error)) from error
+    return CorrectionDatasetList(items=correction_datasets(studio, policy))
 
 
 def _artifact(studio: Any, policy_id: int, name: str, media_type: str) -> Response:

@@ -2,7 +2,9 @@
 
 A run is started with `POST /api/robots/{id}/run` (or by a campaign). Its series are
 the per-step real and sim values (`app.robots.runs` documents them); a run in
-progress answers what the hub holds, newer than its file.
+progress answers what the hub holds, newer than its file. An operator's takeovers of a
+run (`app.robots.takeover`) are listed apart from its safety events, with the steps and
+the share of the run the operator drove.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pydantic import BaseModel
 from app.api.deps import HubDep
 from app.models import Run
 from app.robots.hub import RobotHub
+from app.robots.takeover import is_takeover, takeover_log
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 
@@ -26,10 +29,23 @@ OptionalId = Annotated[int | None, Query(ge=1, le=2**31 - 1)]
 
 class RunSeriesPublic(BaseModel):
     real: dict[str, list[Any]]
-    """t, x, y, area, visible, pose_x, pose_y, yaw, pan, tilt, reward, action, inference_ms, loop_ms."""
+    """t, x, y, area, visible, pose_x, pose_y, yaw, pan, tilt, reward, action, driver
+    (`policy` or `operator`), inference_ms, loop_ms."""
     sim: dict[str, list[Any]]
-    """The sim twin's: the same but action, inference_ms and loop_ms (empty for a run from `here`)."""
+    """The sim twin's: the same but action, driver, inference_ms and loop_ms (empty for a
+    run from `here`)."""
     sim_outcome: str | None
+
+
+class TakeoverPublic(BaseModel):
+    """One takeover of a run by an operator: the steps they drove, first to last."""
+
+    started_step: int
+    ended_step: int
+    steps: int
+    reason: str
+    """How it ended: `released` (the dead-man let go), `stale` (no input for 250 ms) or
+    `run_ended` (the run ended while the operator drove)."""
 
 
 class RunPublic(BaseModel):
@@ -46,6 +62,13 @@ class RunPublic(BaseModel):
     total_reward: float | None
     sim_total_reward: float | None
     safety_events: list[dict[str, Any]]
+    """The safety layer's events: event, detail, step, at."""
+    takeovers: list[TakeoverPublic]
+    """The operator's takeovers, in order (each logged when it ends)."""
+    operator_steps: int
+    """Steps an operator drove (the sum of the takeovers' steps)."""
+    operator_share: float
+    """operator_steps / steps, 0 to 1 (0 for a run without steps)."""
     created_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
@@ -68,7 +91,18 @@ def public_run(run: Run, document: dict[str, Any] | None) -> RunPublic:
     fields = run.model_dump()
     if run.status in ("queued", "running") and series is not None:
         fields["steps"] = len(series.real.get("t", []))  # the row's count is written at the end
-    return RunPublic.model_validate({**fields, "series": series})
+    takeovers = takeover_log(run.safety_events)
+    operator_steps = sum(t["steps"] for t in takeovers)
+    return RunPublic.model_validate(
+        {
+            **fields,
+            "safety_events": [e for e in run.safety_events if not is_takeover(e)],
+            "takeovers": takeovers,
+            "operator_steps": operator_steps,
+            "operator_share": min(1.0, operator_steps / fields["steps"]) if fields["steps"] else 0.0,
+            "series": series,
+        }
+    )
 
 
 async def _series(hub: RobotHub, runs: list[Run]) -> list[dict[str, Any] | None]:

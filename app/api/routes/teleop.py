@@ -73,6 +73,7 @@ async def teleop(websocket: WebSocket) -> None:
         await _send(websocket, p.Error(message="studio busy: another tab is driving the robot", about="connect"))
         await websocket.close(code=p.CLOSE_BUSY, reason="studio busy")
         return
+    from app.teleop.rollout import registry_loader
     from app.teleop.session import TeleopSession  # the simulator: loaded on the first drive, not at start
 
     loop = asyncio.get_running_loop()
@@ -81,7 +82,9 @@ async def teleop(websocket: WebSocket) -> None:
     ticker: asyncio.Task[None] | None = None
     credentials = asyncio.create_task(close_when_credentials_end(websocket, Role.operator))
     try:
-        session = await loop.run_in_executor(worker, lambda: TeleopSession(studio.library, hub.mapping))
+        session = await loop.run_in_executor(
+            worker, lambda: TeleopSession(studio.library, hub.mapping, load_policy=registry_loader(studio.policies))
+        )
         await _send(websocket, session.hello())
         ticker = asyncio.create_task(_tick_forever(websocket, session, worker, hub))
         await _receive_forever(websocket, session, worker)

@@ -526,6 +526,12 @@ export interface paths {
          * @description Queue a job. A bad config (422, naming each bad field of `config` by its path), an
          *     unknown dataset version or policy (404) or a task the dataset's demos do not match
          *     (409) answers 4xx, and nothing is queued.
+         *
+         *     `kind` "improve" learns from a person's corrections of policy `policy_id` (HG-DAgger):
+         *     `dataset_version` is the corrected rollouts' version, `config` holds `method` ("bc" or
+         *     "gail"), `base_dataset_version_id` (default: the parent's own demos) and the learner's
+         *     settings (app.jobs.config.ImproveConfig). A GAIL fine-tune of a policy that is not
+         *     GAIL's or BC's, or corrections with no step a person drove, answer 422.
          */
         post: operations["create_job_api_jobs_post"];
         delete?: never;
@@ -637,6 +643,28 @@ export interface paths {
         };
         /** Get Policy */
         get: operations["get_policy_api_policies__policy_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/policies/{policy_id}/correction-datasets": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Correction Datasets
+         * @description The datasets whose newest version holds demos of the policy's task only, newest
+         *     version first, each with its corrected rollouts (all, and this policy's) and the steps
+         *     an improve job would learn from it: what to improve the policy with.
+         */
+        get: operations["get_correction_datasets_api_policies__policy_id__correction_datasets_get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -1125,6 +1153,38 @@ export interface components {
             created_at: string;
             /** Finished At */
             finished_at: string | null;
+        };
+        /**
+         * CorrectionDataset
+         * @description A dataset's newest version, as a candidate for improving a policy with.
+         */
+        CorrectionDataset: {
+            /** Dataset Id */
+            dataset_id: number;
+            /** Name */
+            name: string;
+            /** Version Id */
+            version_id: number;
+            /** Version */
+            version: number;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Demo Count */
+            demo_count: number;
+            /** Corrected Demos */
+            corrected_demos: number;
+            /** Corrected Demos Of Policy */
+            corrected_demos_of_policy: number;
+            /** Corrected Steps */
+            corrected_steps: number;
+        };
+        /** CorrectionDatasetList */
+        CorrectionDatasetList: {
+            /** Items */
+            items: components["schemas"]["CorrectionDataset"][];
         };
         /**
          * DatasetChange
@@ -1755,7 +1815,7 @@ export interface components {
              * @default train
              * @enum {string}
              */
-            kind?: "train" | "eval" | "experiment";
+            kind?: "train" | "eval" | "experiment" | "improve";
             /** Algo */
             algo?: ("gail" | "ppo" | "bc" | "td3") | null;
             /** Task */
@@ -1867,6 +1927,22 @@ export interface components {
             /** New Password */
             new_password: string;
         };
+        /**
+         * PolicyLineage
+         * @description `Policy.lineage`: what an improve job (one round of HG-DAgger) learned from.
+         */
+        PolicyLineage: {
+            /** Parent Policy Id */
+            parent_policy_id: number;
+            /** Dataset Version Ids */
+            dataset_version_ids: number[];
+            /** Method */
+            method: string;
+            /** Corrected Steps */
+            corrected_steps: number;
+            /** Base Steps */
+            base_steps: number;
+        };
         /** PolicyList */
         PolicyList: {
             /** Items */
@@ -1907,6 +1983,9 @@ export interface components {
             ready: boolean;
             /** Readiness */
             readiness: string;
+            /** Parent Policy Id */
+            parent_policy_id?: number | null;
+            lineage?: components["schemas"]["PolicyLineage"] | null;
         };
         /**
          * RobotBackend
@@ -2065,6 +2144,12 @@ export interface components {
             safety_events: {
                 [key: string]: unknown;
             }[];
+            /** Takeovers */
+            takeovers: components["schemas"]["TakeoverPublic"][];
+            /** Operator Steps */
+            operator_steps: number;
+            /** Operator Share */
+            operator_share: number;
             /**
              * Created At
              * Format: date-time
@@ -2162,6 +2247,20 @@ export interface components {
          * @enum {string}
          */
         TagMode: "any" | "all";
+        /**
+         * TakeoverPublic
+         * @description One takeover of a run by an operator: the steps they drove, first to last.
+         */
+        TakeoverPublic: {
+            /** Started Step */
+            started_step: number;
+            /** Ended Step */
+            ended_step: number;
+            /** Steps */
+            steps: number;
+            /** Reason */
+            reason: string;
+        };
         /** TokenCreate */
         TokenCreate: {
             /** Name */
@@ -4718,6 +4817,65 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["PolicyPublic"];
+                };
+            };
+            /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Not Found: the path names something that does not exist. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Unprocessable Content: a parameter or the body is invalid (a wrong type, out of range, NaN or Infinity, too long); `detail` names each field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+        };
+    };
+    get_correction_datasets_api_policies__policy_id__correction_datasets_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a policy's id */
+                policy_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CorrectionDatasetList"];
                 };
             };
             /** @description Unauthorized: no session and no API token (`Authorization: Bearer ...`), or one that expired or was revoked. */

@@ -41,6 +41,14 @@ describe("training API calls", () => {
     expect(seen[1]!.url.pathname + seen[1]!.url.search).toBe("/api/policies?task=base&algo=bc&limit=500");
   });
 
+  it("asks for the datasets to improve a policy with, and queues the improve job at /api/jobs", async () => {
+    const { api, seen } = await trainingWith(() => json({ items: [] }));
+    await api.listCorrectionDatasets(3);
+    await api.createJob({ kind: "improve", policy_id: 3, dataset_version: 7, config: { method: "bc" } });
+    expect(seen.map((r) => `${r.method} ${r.url.pathname}`)).toEqual(["GET /api/policies/3/correction-datasets", "POST /api/jobs"]);
+    expect(seen[1]!.body).toMatchObject({ kind: "improve", policy_id: 3, dataset_version: 7 });
+  });
+
   it("answers the viewer's 409 as an ApiError with the server's reason", async () => {
     const { api, seen } = await trainingWith(() => json({ detail: "the 3D viewer is not running" }, 409));
     const error = await api.showRollouts(3, ["left", "centre", "right"]).catch((e: unknown) => e);

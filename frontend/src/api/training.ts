@@ -22,6 +22,9 @@ export const cancelJob = (id: number) => call(api.POST("/api/jobs/{job_id}/cance
 
 export const listPolicies = (query: PolicyListQuery, signal?: AbortSignal) =>
   call(api.GET("/api/policies", { params: { query }, ...opts(signal) }));
+/** The datasets to improve a policy with, newest version first, with what each holds of corrections. */
+export const listCorrectionDatasets = (policyId: number, signal?: AbortSignal) =>
+  call(api.GET("/api/policies/{policy_id}/correction-datasets", { params: { path: { policy_id: policyId } }, ...opts(signal) }));
 
 export const showRollouts = (policyId: number, starts: string[]) =>
   call(api.PUT("/api/viewer/rollouts", { body: { policy_id: policyId, starts } }));

@@ -1,6 +1,7 @@
 import type { LiveConnection } from "../robot/live";
-import type { LiveView } from "../robot/liveView";
+import { type LiveView, takeoverSummary, takeoverText } from "../robot/liveView";
 import { stopHelp } from "../robot/stopReasons";
+import { IDLE_TAKEOVER, type TakeoverState, driverText } from "../robot/takeover";
 import { type ExpertFigure, expertText } from "../training/expert";
 import { RETURN_HELP } from "./metricHelp";
 
@@ -28,19 +29,40 @@ function simText(view: LiveView): string {
   return view.runStatus === "running" || view.runStatus === "queued" ? "running" : "stopped with the run";
 }
 
-/** The run shown (status, step, outcome and reason) and the feed's events, newest first. */
+const TAKEOVER_HELP =
+  "Hold LB or RB on the gamepad (or a drive key: W/A/S/D, arrows) to take over with the sticks; let go and the policy drives again.";
+
+/** While a run is running: how to take over, or what stands in the way. */
+function TakeoverHint({ takeover }: { takeover: TakeoverState }) {
+  const problem = takeover.problem;
+  const text = takeover.holding ? `You are driving (${takeover.source === "keyboard" ? "keyboard" : "gamepad"}): let go to hand back.` : TAKEOVER_HELP;
+  return (
+    <p class={`takeover-hint small-text ${problem ? "notice error" : "muted"}`} data-testid="takeover-hint" data-connection={takeover.connection}>
+      {problem ?? text}
+    </p>
+  );
+}
+
+/** The run shown (status, step, who drives, outcome and reason), its takeovers and the feed's
+ * events, newest first. */
 export function LiveRunPanel({
   connection,
   view,
   expert,
+  takeover = IDLE_TAKEOVER,
 }: {
   connection: LiveConnection;
   view: LiveView;
   /** The scripted expert's figure on the deployed policy's task: the reward's scale. */
   expert?: ExpertFigure | undefined;
+  /** This page's takeover of the run (app/robots/takeover.py). */
+  takeover?: TakeoverState;
 }) {
   const reward = (value: number | null) => (value === null ? "—" : value.toFixed(2));
   const help = view.runStatus === "stopped" ? stopHelp(view.reason) : null;
+  const running = view.runStatus === "running";
+  const driver = driverText(view.driver, running, takeover.drivingHere);
+  const ended = view.runStatus === "finished" || view.runStatus === "stopped" || view.runStatus === "failed";
   return (
     <section class="panel live-run">
       <h3>Run</h3>
@@ -65,6 +87,12 @@ export function LiveRunPanel({
         <div>
           <dt>step</dt>
           <dd data-testid="live-step">{view.step ?? "—"}</dd>
+        </div>
+        <div>
+          <dt>driving</dt>
+          <dd data-testid="run-driver" data-driver={view.driver ?? "none"} class={`driver-${driver === "—" ? "none" : driver.replace(" ", "-")}`}>
+            {view.driver === "operator" && running ? <strong>{driver}</strong> : driver}
+          </dd>
         </div>
         <div>
           <dt>outcome</dt>
@@ -94,6 +122,24 @@ export function LiveRunPanel({
         <p class="notice stop-help" role="status" data-testid="run-stop-help">
           {help}
         </p>
+      )}
+      {running && <TakeoverHint takeover={takeover} />}
+      {(ended || view.takeovers.length > 0) && view.runId !== null && (
+        <div class="run-takeovers" data-testid="run-takeovers" data-count={view.takeovers.length}>
+          <h3>Takeovers</h3>
+          <p class="small-text" data-testid="run-takeover-summary">
+            {takeoverSummary(view.takeovers, view.operatorSteps, ended ? view.step : null)}
+          </p>
+          {view.takeovers.length > 0 && (
+            <ol class="small-text">
+              {view.takeovers.map((t) => (
+                <li key={`${t.started_step}-${t.ended_step}`} data-testid="run-takeover">
+                  {takeoverText(t)}
+                </li>
+              ))}
+            </ol>
+          )}
+        </div>
       )}
       <h3>Events</h3>
       {view.events.length === 0 ? (

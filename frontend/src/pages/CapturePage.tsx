@@ -1,13 +1,16 @@
 import { useEffect, useState } from "preact/hooks";
 import { CameraView } from "../components/CameraView";
 import { ConnectionStatus } from "../components/ConnectionStatus";
+import { DriverBadge } from "../components/DriverBadge";
 import { FramingPlot } from "../components/FramingPlot";
 import { GamepadStatus, KeyboardHelp } from "../components/GamepadStatus";
+import { RolloutControls } from "../components/RolloutControls";
 import { TelemetryReadout } from "../components/TelemetryReadout";
 import { teleop } from "../teleop/client";
 import { controlsEnabled } from "../teleop/controls";
 import { DEFAULT_DEADZONE } from "../teleop/gamepad";
 import { STARTS, TASKS, type Start, encodeRecord, encodeSave, isStart, isTask } from "../teleop/protocol";
+import { rolloutView } from "../teleop/rollout";
 import { useTeleop } from "../teleop/useTeleop";
 
 const OPERATOR_KEY = "dolly.operator";
@@ -26,6 +29,8 @@ export function CapturePage() {
   const connected = connection.kind === "connected";
   const recording = connected ? telemetry?.recording : undefined;
   const enabled = controlsEnabled(recording?.state, { connected, busy: state.pending !== null });
+  // A policy's rollout in progress (recording, paused or stopped), null otherwise.
+  const rollout = connected ? rolloutView(telemetry) : null;
 
   const [operator, setOperator] = useState(storedOperator);
   const [tags, setTags] = useState("");
@@ -90,6 +95,7 @@ export function CapturePage() {
       )}
       <div class="capture-grid">
         <div class="capture-main">
+          {rollout && <DriverBadge view={rollout} />}
           <CameraView live={connected && telemetry !== null} />
           <FramingPlot />
         </div>
@@ -185,6 +191,7 @@ export function CapturePage() {
                 ■ Stop
               </button>
             </div>
+            <RolloutControls start={start} operator={operator} canStart={enabled.record} />
             <label>
               <span>
                 Tags <span class="muted">(comma-separated)</span>

@@ -1,7 +1,8 @@
 import { useEffect, useMemo, useState } from "preact/hooks";
 import { ApiError } from "../api/client";
 import { listPolicies, showRollouts } from "../api/training";
-import type { Algo, Policy, PolicyList, Task } from "../api/types";
+import type { Algo, Job, Policy, PolicyList, Task } from "../api/types";
+import { ImprovePanel } from "../components/ImprovePanel";
 import { PolicyComparison } from "../components/PolicyComparison";
 import { PolicyRow } from "../components/PolicyRow";
 import { FRAMING_HELP, JERK_HELP, RETURN_HELP, exportHelp } from "../components/metricHelp";
@@ -60,6 +61,8 @@ export function PoliciesPage() {
   const [busy, setBusy] = useState<number | null>(null);
   const [actionError, setActionError] = useState<string | null>(null);
   const [linked, setLinked] = useState<number | null>(linkedPolicy);
+  const [improving, setImproving] = useState<Policy | null>(null);
+  const [queued, setQueued] = useState<{ job: Job; policy: Policy } | null>(null);
   const experts = useExpertFigures();
 
   useEffect(() => {
@@ -196,6 +199,23 @@ export function PoliciesPage() {
           Policy {linked} is not in this list{task || algo ? " (check the filters)" : ""}.
         </div>
       )}
+      {queued && (
+        <div class="notice ok" role="status" data-testid="policy-improve-queued">
+          Queued improve job {queued.job.id} for policy {queued.policy.id}: follow it on the <a href="#/train">Train page</a>; the
+          new policy appears here when it is done.
+        </div>
+      )}
+      {improving && (
+        <ImprovePanel
+          key={improving.id}
+          policy={improving}
+          onClose={() => setImproving(null)}
+          onQueued={(job) => {
+            setQueued({ job, policy: improving });
+            setImproving(null);
+          }}
+        />
+      )}
       {/* Live: ticking another policy while comparing adds its column. */}
       {comparing && selection.length > 0 && <PolicyComparison policies={selection} experts={experts} onClose={() => setComparing(false)} />}
       <div class="list-header">
@@ -227,6 +247,11 @@ export function PoliciesPage() {
                 expert={experts.get(policy.task)}
                 onSelect={select}
                 onRollouts={(p) => void rollouts(p)}
+                columns={COLUMNS.length}
+                onImprove={(p) => {
+                  setQueued(null);
+                  setImproving(p);
+                }}
               />
             ))}
           </tbody>

@@ -15,6 +15,7 @@ import { Sim2RealReport } from "../components/Sim2RealReport";
 import { usePolling } from "../components/usePolling";
 import { withLiveStatus } from "../robot/robots";
 import { useRobotLive } from "../robot/useRobotLive";
+import { useRobotTakeover } from "../robot/useRobotTakeover";
 import { useExpertFigures } from "../training/useExpertFigures";
 
 const POLL_MS = 2000;
@@ -72,6 +73,9 @@ export function RobotPage() {
   // The feed's status only while it is connected: a lost feed's last word goes stale.
   const liveStatus = state?.connection.kind === "connected" ? state.view.status : null;
   const selected = listed && withLiveStatus(listed, liveStatus);
+  // Taking over needs a run running on the robot shown: the pad is read and sent only then.
+  const running = state !== null && live !== null && live.robotId === selectedId && state.view.runStatus === "running";
+  const takeover = useRobotTakeover(selectedId, running);
 
   // A run that ends adds to the report and frees the robot: fetch both again.
   const finished = state?.view.lastFinishedRunId ?? null;
@@ -215,6 +219,7 @@ export function RobotPage() {
               connection={state.connection}
               view={state.view}
               expert={experts.get(policies?.find((p) => p.id === selected.deployed_policy_id)?.task ?? "")}
+              takeover={takeover}
             />
           </div>
         </div>

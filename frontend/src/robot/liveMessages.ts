@@ -1,6 +1,6 @@
 // The robot live feed's messages (`/ws/robots/{id}/live`, app/api/routes/live.py documents
 // them; the models are app/robots/live.py): JSON text frames `status`, `step`, `safety`,
-// `run_finished`, and binary camera frames, a one-byte tag then a JPEG. Parsed and checked
+// `takeover`, `run_finished`, and binary camera frames, a one-byte tag then a JPEG. Parsed and checked
 // here, at the boundary, so that the page trusts what it draws.
 
 /** First byte of a binary frame: the robot's camera, or its sim twin's. */
@@ -48,12 +48,17 @@ export interface LiveStatus {
   run: LiveRunInfo | null;
 }
 
+/** Who chose a step's action: the deployed policy, or an operator taking over. */
+export type Driver = "policy" | "operator";
+
 export interface LiveStep {
   type: "step";
   run_id: number;
   step: number;
   real: LiveSample;
   action: number[];
+  /** Absent from a studio older than takeovers: the policy drove. */
+  driver?: Driver;
   /** The twin's step (its last one, held, once its episode ended); null without a twin. */
   sim: LiveSample | null;
   sim_ended: boolean;
@@ -69,6 +74,26 @@ export interface LiveSafety {
   step: number | null;
 }
 
+/** An operator took over the run (`start`, `step` the first step they drove) or handed it
+ * back (`end`, `step` the last, `steps` how many). */
+export interface LiveTakeover {
+  type: "takeover";
+  run_id: number;
+  event: "start" | "end";
+  step: number;
+  steps: number;
+  /** `end`: released, stale (no input for 250 ms) or run_ended. */
+  reason: string;
+}
+
+/** One takeover of a run, as the run's log keeps it. */
+export interface TakeoverLog {
+  started_step: number;
+  ended_step: number;
+  steps: number;
+  reason: string;
+}
+
 export interface LiveRunFinished {
   type: "run_finished";
   run_id: number;
@@ -79,9 +104,13 @@ export interface LiveRunFinished {
   steps: number;
   total_reward: number | null;
   sim_total_reward: number | null;
+  /** The run's takeovers, in order (absent from a studio older than takeovers). */
+  takeovers?: TakeoverLog[];
+  /** The steps an operator drove, of `steps`. */
+  operator_steps?: number;
 }
 
-export type LiveMessage = LiveStatus | LiveStep | LiveSafety | LiveRunFinished;
+export type LiveMessage = LiveStatus | LiveStep | LiveSafety | LiveTakeover | LiveRunFinished;
 
 export interface LiveFrame {
   camera: Camera;
@@ -98,6 +127,16 @@ const orNull =
   <T>(check: (v: unknown) => v is T) =>
   (v: unknown): v is T | null =>
     v === null || check(v);
+
+const orAbsent =
+  <T>(check: (v: unknown) => v is T) =>
+  (v: unknown): v is T | undefined =>
+    v === undefined || check(v);
+const isDriver = (v: unknown): v is Driver => v === "policy" || v === "operator";
+
+function isTakeoverLog(v: unknown): v is TakeoverLog {
+  return isObject(v) && isInteger(v.started_step) && isInteger(v.ended_step) && isInteger(v.steps) && isString(v.reason);
+}
 
 const SAMPLE_NUMBERS = ["t", "x", "y", "area", "pose_x", "pose_y", "yaw", "pan", "tilt", "reward"] as const;
 
@@ -131,10 +170,17 @@ const CHECKS: Record<LiveMessage["type"], (v: Json) => boolean> = {
     isSample(v.real) &&
     Array.isArray(v.action) &&
     v.action.every(isNumber) &&
+    orAbsent(isDriver)(v.driver) &&
     orNull(isSample)(v.sim) &&
     typeof v.sim_ended === "boolean" &&
     orNull(isString)(v.sim_outcome),
   safety: (v) => orNull(isInteger)(v.run_id) && isString(v.event) && isString(v.detail) && orNull(isInteger)(v.step),
+  takeover: (v) =>
+    isInteger(v.run_id) &&
+    (v.event === "start" || v.event === "end") &&
+    isInteger(v.step) &&
+    isInteger(v.steps) &&
+    isString(v.reason),
   run_finished: (v) =>
     isInteger(v.run_id) &&
     isString(v.status) &&
@@ -142,7 +188,9 @@ const CHECKS: Record<LiveMessage["type"], (v: Json) => boolean> = {
     isString(v.reason) &&
     isInteger(v.steps) &&
     orNull(isNumber)(v.total_reward) &&
-    orNull(isNumber)(v.sim_total_reward),
+    orNull(isNumber)(v.sim_total_reward) &&
+    (v.takeovers === undefined || (Array.isArray(v.takeovers) && v.takeovers.every(isTakeoverLog))) &&
+    orAbsent(isInteger)(v.operator_steps),
 };
 
 /** A text frame of the feed; null when it is not JSON, not a known message, or malformed

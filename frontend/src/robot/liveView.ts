@@ -1,12 +1,13 @@
 // What the Robot page shows of the live feed, folded from its messages: the robot's
 // status, the run shown (the one in progress, or the last one until the next starts),
-// its step and outcome, and a list of events (run started, safety, finished, deploys).
-import type { LiveMessage, LiveStatus } from "./liveMessages";
+// its step and outcome, who drives it (the policy, or an operator taking over) and its
+// takeovers, and a list of events (run started, safety, takeovers, finished, deploys).
+import type { Driver, LiveMessage, LiveStatus, TakeoverLog } from "./liveMessages";
 
 /** The list keeps the newest events only: a long campaign would grow it without end. */
 export const MAX_EVENTS = 200;
 
-export type LiveEventKind = "run" | "safety" | "finished" | "deploy" | "robot" | "sim";
+export type LiveEventKind = "run" | "safety" | "takeover" | "finished" | "deploy" | "robot" | "sim";
 
 export interface LiveEvent {
   /** Increasing, for list keys. */
@@ -31,6 +32,12 @@ export interface LiveView {
   simTotalReward: number | null;
   /** The sim twin's outcome once its episode ended (it can end before the robot's). */
   simOutcome: string | null;
+  /** Who drove the run's latest step; null before its first. */
+  driver: Driver | null;
+  /** The run's takeovers that ended (from the feed's takeover events, then the run's log). */
+  takeovers: TakeoverLog[];
+  /** The steps an operator drove (the sum of `takeovers`' steps). */
+  operatorSteps: number;
   events: LiveEvent[];
   nextEventId: number;
   /** The id of the last run that finished, so the page can reload what depends on runs. */
@@ -48,6 +55,9 @@ export const EMPTY_VIEW: LiveView = {
   totalReward: null,
   simTotalReward: null,
   simOutcome: null,
+  driver: null,
+  takeovers: [],
+  operatorSteps: 0,
   events: [],
   nextEventId: 1,
   lastFinishedRunId: null,
@@ -71,7 +81,31 @@ function newRun(view: LiveView, runId: number, runStatus: string, start: string 
     totalReward: null,
     simTotalReward: null,
     simOutcome: null,
+    driver: null,
+    takeovers: [],
+    operatorSteps: 0,
   };
+}
+
+/** The takeover log in words: "2 takeovers: 45 of 300 steps (15%) driven by an operator". */
+export function takeoverSummary(takeovers: readonly TakeoverLog[], operatorSteps: number, steps: number | null): string {
+  if (takeovers.length === 0) return "no takeovers: the policy drove every step";
+  const count = takeovers.length === 1 ? "1 takeover" : `${takeovers.length} takeovers`;
+  const share = steps ? ` of ${steps} steps (${Math.round((100 * operatorSteps) / steps)}%)` : " steps";
+  return `${count}: ${operatorSteps}${share} driven by an operator`;
+}
+
+const HANDED_BACK: Record<string, string> = {
+  released: "released",
+  stale: "no input for 250 ms",
+  run_ended: "the run ended",
+};
+
+/** One takeover in words: "steps 11–40 (30 steps, released)". */
+export function takeoverText(takeover: TakeoverLog): string {
+  const why = HANDED_BACK[takeover.reason] ?? takeover.reason;
+  const steps = takeover.steps === 1 ? "1 step" : `${takeover.steps} steps`;
+  return `steps ${takeover.started_step}–${takeover.ended_step} (${steps}${why ? `, ${why}` : ""})`;
 }
 
 export function deployText(status: Pick<LiveStatus, "deployed_policy_id" | "deploy_status" | "deploy_reason">): string {
@@ -123,7 +157,22 @@ export function applyLiveMessage(view: LiveView, message: LiveMessage, now: numb
         step: message.step,
         runStatus: next.runStatus === "queued" || next.runStatus === null ? "running" : next.runStatus,
         simOutcome: message.sim_ended ? message.sim_outcome : next.simOutcome,
+        driver: message.driver ?? "policy",
       };
+    }
+    case "takeover": {
+      if (message.run_id !== view.runId) return view;
+      if (message.event === "start") {
+        return withEvent(view, "takeover", message.run_id, `an operator took over at step ${message.step}`, now);
+      }
+      const takeover: TakeoverLog = {
+        started_step: message.step - message.steps + 1,
+        ended_step: message.step,
+        steps: message.steps,
+        reason: message.reason,
+      };
+      const next = { ...view, takeovers: [...view.takeovers, takeover], operatorSteps: view.operatorSteps + message.steps };
+      return withEvent(next, "takeover", message.run_id, `handed back to the policy: ${takeoverText(takeover)}`, now);
     }
     case "safety": {
       const at = message.step === null ? "" : ` at step ${message.step}`;
@@ -141,6 +190,10 @@ export function applyLiveMessage(view: LiveView, message: LiveMessage, now: numb
         totalReward: message.total_reward,
         simTotalReward: message.sim_total_reward,
         lastFinishedRunId: message.run_id,
+        // The run's own log, once it ended: it holds a takeover whose end the feed dropped.
+        takeovers: message.takeovers ?? next.takeovers,
+        operatorSteps: message.operator_steps ?? next.operatorSteps,
+        driver: null,
       };
       const why = message.reason ? ` (${message.reason})` : "";
       const text = `run ${message.run_id} ${message.status}: ${message.outcome ?? "no outcome"}${why}, ${message.steps} steps, reward ${reward(message.total_reward)} real / ${reward(message.sim_total_reward)} sim`;

@@ -5,7 +5,16 @@ import { type RecordingTelemetry, parseServerMessage } from "./protocol";
 const REASON = "could not write demos/demo-000007.partial.npz: [Errno 17] File exists: 'data/demos'";
 
 function recording(patch: Partial<RecordingTelemetry>): RecordingTelemetry {
-  return { state: "recording", steps: 60, duration_s: 2, demo_id: 7, paused_reason: null, storage_error: null, ...patch };
+  return {
+    state: "recording",
+    steps: 60,
+    duration_s: 2,
+    demo_id: 7,
+    paused_reason: null,
+    storage_error: null,
+    intervention_steps: 0,
+    ...patch,
+  };
 }
 
 describe("storageProblemText", () => {
@@ -51,5 +60,11 @@ describe("errorNoticeText", () => {
       "a control step failed: RuntimeError: boom",
     );
     expect(errorNoticeText({ type: "error", message: "invalid message: axes", about: null })).toBe("invalid message: axes");
+  });
+
+  it("says a rollout the server refused could not run, and why", () => {
+    expect(errorNoticeText({ type: "error", message: "policy 9 has no exported ONNX file to run", about: "rollout" })).toBe(
+      "Could not run the policy: policy 9 has no exported ONNX file to run",
+    );
   });
 });

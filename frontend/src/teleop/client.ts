@@ -11,8 +11,10 @@ import {
   type InputState,
   type RecordingTelemetry,
   type ServerMessage,
+  type Start,
   type Telemetry,
   encodeInput,
+  encodeRollout,
 } from "./protocol";
 import { type ConnectionState, TeleopSocket, teleopUrl } from "./socket";
 import { auth } from "../auth/session";
@@ -84,6 +86,8 @@ export function errorNoticeText(message: ErrorMessage): string | null {
       return null;
     case "save":
       return `Save failed: ${message.message.replace(/^save failed:\s*/i, "")}`;
+    case "rollout": // an unknown policy, one without an ONNX file, or a take already running
+      return `Could not run the policy: ${message.message}`;
     default:
       return message.message;
   }
@@ -218,6 +222,20 @@ export class TeleopClient {
       pending: sent ? pending : null,
     });
     return sent;
+  }
+
+  /**
+   * Run a registered policy from `start` as a take (docs/protocol.md, `rollout`): the
+   * policy drives, the operator takes over by holding the dead-man. False when it was not
+   * sent (no policy chosen, or not connected: the notice says why).
+   */
+  rollout(policyId: number | null, start: Start, operator: string): boolean {
+    const message = encodeRollout(policyId, start, operator);
+    if (!message.ok) {
+      this.showError(message.error);
+      return false;
+    }
+    return this.command(message.value);
   }
 
   showError(error: string): void {

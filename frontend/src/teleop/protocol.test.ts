@@ -5,6 +5,7 @@ import {
   MAX_BUTTONS,
   encodeInput,
   encodeRecord,
+  encodeRollout,
   encodeSave,
   parseRating,
   parseServerMessage,
@@ -21,6 +22,7 @@ function serverProblems(message: ClientMessage): string[] {
     reset: ["type", "start"],
     task: ["type", "task"],
     record: ["type", "operator"],
+    rollout: ["type", "policy_id", "start", "operator"],
     stop: ["type"],
     save: ["type", "tags", "notes", "rating"],
     discard: ["type"],
@@ -43,6 +45,11 @@ function serverProblems(message: ClientMessage): string[] {
       if (typeof message.pad !== "string" || message.pad.length > 200) problems.push("pad");
       break;
     case "record":
+      if (typeof message.operator !== "string" || message.operator.length > 64) problems.push("operator");
+      break;
+    case "rollout":
+      if (!Number.isInteger(message.policy_id) || message.policy_id < 1 || message.policy_id > 2 ** 31 - 1) problems.push("policy_id");
+      if (!/^(P[1-5]|random)$/.test(message.start)) problems.push("start");
       if (typeof message.operator !== "string" || message.operator.length > 64) problems.push("operator");
       break;
     case "save":
@@ -119,6 +126,19 @@ describe("encodeRecord", () => {
   });
 });
 
+describe("encodeRollout", () => {
+  it("sends the chosen policy, start and operator as the server accepts them", () => {
+    const result = encodeRollout(3, "random", "  ana ");
+    expect(result).toEqual({ ok: true, value: { type: "rollout", policy_id: 3, start: "random", operator: "ana" } });
+    if (result.ok) expect(serverProblems(result.value)).toEqual([]);
+  });
+
+  it("refuses to send without a policy, or with what is not a policy's id", () => {
+    expect(encodeRollout(null, "P3", "")).toEqual({ ok: false, error: "choose a policy to run" });
+    for (const id of [0, -1, 1.5, Number.NaN, 2 ** 31]) expect(encodeRollout(id, "P3", "").ok).toBe(false);
+  });
+});
+
 describe("encodeSave", () => {
   it("parses tags from the comma input, trimming and dropping empty entries", () => {
     const result = encodeSave({ tags: " smooth, ,wide ,, smooth,", notes: "nice one", rating: "4" });
@@ -169,6 +189,27 @@ describe("parseServerMessage", () => {
   it("parses known messages", () => {
     expect(parseServerMessage('{"type":"saved","demo_id":12,"steps":300}')).toEqual({ type: "saved", demo_id: 12, steps: 300 });
     expect(parseServerMessage('{"type":"error","message":"nope","about":"save"}')?.type).toBe("error");
+  });
+
+  it("reads a rollout's driver and policy from telemetry", () => {
+    const text = JSON.stringify({ type: "telemetry", driver: "policy", policy_id: 4, recording: { state: "recording", intervention_steps: 12 } });
+    const message = parseServerMessage(text);
+    expect(message?.type === "telemetry" && [message.driver, message.policy_id, message.recording.intervention_steps]).toEqual([
+      "policy",
+      4,
+      12,
+    ]);
+  });
+
+  it("never reads a missing or malformed driver as the policy's", () => {
+    for (const fields of [{}, { driver: "robot", policy_id: "4" }, { driver: null, policy_id: 0, recording: { intervention_steps: -3 } }]) {
+      const message = parseServerMessage(JSON.stringify({ type: "telemetry", recording: { state: "idle" }, ...fields }));
+      expect(message?.type === "telemetry" && [message.driver, message.policy_id, message.recording.intervention_steps]).toEqual([
+        "you",
+        null,
+        0,
+      ]);
+    }
   });
 
   it("ignores what it does not know", () => {

@@ -12,6 +12,8 @@ export const MAX_TAG_LENGTH = 64;
 export const MAX_NOTES_LENGTH = 10_000;
 export const MAX_OPERATOR_LENGTH = 64;
 export const MAX_PAD_ID_LENGTH = 200;
+/** The largest id a policy row can have (an SQL integer; the server's MAX_POLICY_ID). */
+export const MAX_POLICY_ID = 2 ** 31 - 1;
 /** Close code: another tab already drives the robot. */
 export const CLOSE_BUSY = 4409;
 /** Close code: a client frame was over MAX_MESSAGE_BYTES. */
@@ -28,6 +30,8 @@ export type InputSource = "gamepad" | "keyboard";
 export type RecordingState = "idle" | "recording" | "paused" | "stopped";
 /** Why a take is paused: the gamepad was unplugged, or the take cannot be written to storage. */
 export type PauseReason = "gamepad" | "storage";
+/** Who chose a step's action: the operator's controller, or the policy of a rollout. */
+export type Driver = "you" | "policy";
 
 // -- client to server ---------------------------------------------------------------
 
@@ -52,6 +56,17 @@ export interface RecordMessage {
   type: "record";
   operator: string;
 }
+/**
+ * Run a registered policy from `start` and record it as a take; the session switches to
+ * the policy's task. Holding the dead-man (or a drive key) takes over from the next step,
+ * releasing it hands back.
+ */
+export interface RolloutMessage {
+  type: "rollout";
+  policy_id: number;
+  start: Start;
+  operator: string;
+}
 export interface StopMessage {
   type: "stop";
 }
@@ -73,6 +88,7 @@ export type ClientMessage =
   | ResetMessage
   | TaskMessage
   | RecordMessage
+  | RolloutMessage
   | StopMessage
   | SaveMessage
   | DiscardMessage
@@ -108,6 +124,10 @@ export interface Telemetry {
   outcome: string | null;
   recording: RecordingTelemetry;
   input: { fresh: boolean; deadman: boolean; connected: boolean; t: number | null; source: string };
+  /** Who drove this step: "policy" while a rollout's policy drives; "you" otherwise (always, outside a rollout). */
+  driver: Driver;
+  /** The policy of the rollout in progress; null outside one. */
+  policy_id: number | null;
 }
 export interface RecordingTelemetry {
   state: RecordingState;
@@ -118,6 +138,8 @@ export interface RecordingTelemetry {
   paused_reason: PauseReason | null;
   /** Why the take cannot be written, until a retry succeeds; null while storage is fine. */
   storage_error: string | null;
+  /** In a rollout: the steps of the take so far that the operator drove (0 otherwise). */
+  intervention_steps: number;
 }
 export interface Saved {
   type: "saved";
@@ -155,7 +177,30 @@ export function parseServerMessage(text: string): ServerMessage | null {
   }
   if (!value || typeof value !== "object") return null;
   const type = (value as { type?: unknown }).type;
-  return typeof type === "string" && SERVER_TYPES.has(type) ? (value as ServerMessage) : null;
+  if (typeof type !== "string" || !SERVER_TYPES.has(type)) return null;
+  return type === "telemetry" ? withRolloutFields(value as Telemetry) : (value as ServerMessage);
+}
+
+function isPolicyId(value: unknown): value is number {
+  return typeof value === "number" && Number.isInteger(value) && value >= 1 && value <= MAX_POLICY_ID;
+}
+
+/**
+ * Telemetry with its rollout fields read strictly: the driver indicator must never say
+ * "Policy driving" on a malformed value, so anything but "policy" reads as "you", and a
+ * `policy_id` that is not a policy's id (or a server from before rollouts: absent) as none.
+ */
+function withRolloutFields(telemetry: Telemetry): Telemetry {
+  const recording = telemetry.recording;
+  const steps = recording?.intervention_steps;
+  return {
+    ...telemetry,
+    driver: telemetry.driver === "policy" ? "policy" : "you",
+    policy_id: isPolicyId(telemetry.policy_id) ? telemetry.policy_id : null,
+    ...(recording
+      ? { recording: { ...recording, intervention_steps: Number.isInteger(steps) && steps >= 0 ? steps : 0 } }
+      : {}),
+  };
 }
 
 // -- encoders -------------------------------------------------------------------------
@@ -192,6 +237,16 @@ export function encodeRecord(operator: string): RecordMessage {
 }
 
 export type Result<T> = { ok: true; value: T } | { ok: false; error: string };
+
+/** A `rollout` message, or why it cannot be sent (no policy chosen, or not a policy's id). */
+export function encodeRollout(policyId: number | null, start: Start, operator: string): Result<RolloutMessage> {
+  if (policyId === null) return { ok: false, error: "choose a policy to run" };
+  if (!isPolicyId(policyId)) return { ok: false, error: `${String(policyId)} is not a policy id` };
+  return {
+    ok: true,
+    value: { type: "rollout", policy_id: policyId, start, operator: encodeRecord(operator).operator },
+  };
+}
 
 /** "" → null; "1".."5" → the number; anything else is an error to show, not to send. */
 export function parseRating(text: string): Result<number | null> {
