@@ -1,6 +1,6 @@
 """The studio's commands: `dolly up`, `dolly serve`, `dolly demos ...`, `dolly openapi`,
-the access commands (`app.security.cli`), `dolly experiment sim2real` and `dolly bench
-library | teleop`.
+the access commands (`app.security.cli`), `dolly experiment sim2real | takeover` and
+`dolly bench library | teleop`.
 
 Each command imports what it needs when it runs, so `dolly --help` and the server's
 commands never pay for torch or pybullet. `dolly.cli` assembles these with the robot's
@@ -76,12 +76,16 @@ def add_experiments(kinds: argparse._SubParsersAction) -> None:
     takeover.add_argument("--rounds", type=positive_int, default=3)
     takeover.add_argument("--rollouts", type=positive_int, default=10, help="corrected rollouts per round")
     takeover.add_argument("--method", choices=("bc", "gail"), default="bc", help="the improve jobs' learner")
-    takeover.add_argument("--epochs", type=positive_int, default=30, help="BC epochs of every training")
+    takeover.add_argument("--base-epochs", type=positive_int, default=30, help="BC epochs of the weak start")
+    takeover.add_argument(
+        "--epochs", type=positive_int, default=100, help="BC epochs of the improve jobs and the fresh-demo comparisons"
+    )
     takeover.add_argument("--gail-timesteps", type=positive_int, default=100_000, help="method gail: fine-tune steps")
     takeover.add_argument("--eval-episodes", type=positive_int, default=100)
     takeover.add_argument("--operator", default="none", help="the expert's operator model: none, steady, ...")
     takeover.add_argument("--fresh-doublings", type=positive_int, default=3)
     takeover.add_argument("--seed", type=int, default=0)
+    takeover.add_argument("--seeds", type=positive_int, default=1, help="independent chains: seed, seed + 1, ...")
     takeover.set_defaults(handler=_run_experiment_takeover)
 
 
@@ -353,12 +357,13 @@ def _run_experiment_takeover(args: argparse.Namespace) -> int:
         rollouts=args.rollouts,
         method=args.method,
         epochs=args.epochs,
-        base_epochs=args.epochs,
+        base_epochs=args.base_epochs,
         gail_timesteps=args.gail_timesteps,
         eval_episodes=args.eval_episodes,
         operator=args.operator,
         fresh_doublings=args.fresh_doublings,
         seed=args.seed,
+        seeds=args.seeds,
     )
     studio = Studio(Settings(data_dir=data))
     try:

@@ -3,8 +3,8 @@
 Each part owns its commands next to its code: the robot's (`robot.cli`: sim, tune-reward,
 agent, bench env), the worker's (`worker.cli`: worker, train, experiment paper /
 robustness / report, bench train / td3 / agent / realtime) and the studio's (`app.cli`:
-up, serve, demos, openapi, the access commands, experiment sim2real, bench library /
-teleop). `bench` and `experiment` are groups that several parts add to. Every command
+up, serve, demos, openapi, the access commands, experiment sim2real / takeover, bench
+library / teleop). `bench` and `experiment` are groups that several parts add to. Every command
 imports what it needs when it runs, so `dolly --help` never pays for torch or pybullet.
 """
 

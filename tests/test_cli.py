@@ -141,12 +141,18 @@ def test_demos_seed_list_export_import_round_trip(tmp_path, monkeypatch):
     assert listed["total"] == 3 and all(item["source"] == "imported" for item in listed["items"])
 
 
-def test_bench_teleop_reports_fps_and_latency_next_to_the_socket_round_trip():
-    result = dolly("bench", "teleop", "--seconds", "2")
+def test_bench_teleop_reports_fps_latency_and_takeovers_next_to_the_socket_round_trip():
+    result = dolly("bench", "teleop", "--seconds", "2", "--takeovers", "2")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["frames"] > 20 and report["fps"] > 0
     assert report["latency_ms"]["samples"] > 20 and report["baseline_round_trip_ms"]["samples"] >= 1
+    takeover = report["takeover"]  # a fresh policy's rollouts, taken over twice with the dead-man
+    assert takeover["presses"] == 2 and takeover["latency_ms"]["p50"] > 0
+    assert takeover["goal_ms"] == pytest.approx(
+        takeover["control_step_ms"] + takeover["round_trip_ms"]["p50"], abs=0.01
+    )
+    assert "takeover_p95_ms" in report["goals_met"]
 
 
 @pytest.mark.slow
@@ -202,4 +208,4 @@ def test_the_command_has_every_part_s_commands():
     studio = {"serve", "up", "demos", "openapi", "users", "tokens", "login-link"}
     assert set(commands) == robot | worker | studio | {"bench", "experiment"}
     assert set(subcommands(commands["bench"])) == {"env", "library", "teleop", "train", "td3", "agent", "realtime"}
-    assert set(subcommands(commands["experiment"])) == {"paper", "robustness", "report", "sim2real"}
+    assert set(subcommands(commands["experiment"])) == {"paper", "robustness", "report", "sim2real", "takeover"}

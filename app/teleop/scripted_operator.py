@@ -46,6 +46,10 @@ class TakeoverRule:
     hand_back_at: float = 0.25
     min_steps: int = 30
     """Once taken over, drive at least this many steps (a second) before handing back."""
+    grace_steps: int = 45
+    """The first steps of a shot (1.5 s) are the policy's whatever the error (unless the
+    subject is lost): every start puts the subject off-centre, and a policy needs a moment
+    to turn to it, as a filmmaker knows."""
     patience_steps: int = 10
     """A policy that is bringing the error down is left to it: the operator takes over only
     when the error is no smaller than it was this many steps (a third of a second) ago."""
@@ -92,7 +96,8 @@ class ScriptedOperator:
             patience = self.rule.patience_steps
             # Too soon to tell whether it is improving: wait (a lost subject is taken over).
             before = self._errors[-1 - patience] if len(self._errors) > patience else math.inf
-            if not self.driving and error > self.rule.take_over_at and error >= before:
+            settled = len(self._errors) > self.rule.grace_steps or math.isinf(error)
+            if not self.driving and settled and error > self.rule.take_over_at and error >= before:
                 self.driving, self._driven_for = True, 0
                 self.takeovers += 1
             elif self.driving and self._driven_for >= self.rule.min_steps and error < self.rule.hand_back_at:

@@ -48,6 +48,10 @@ from app.teleop.scripted_operator import ScriptedOperator, TakeoverRule
 from app.teleop.session import TeleopSession
 
 CORRECTED_TAG = "corrected"
+GOAL_FRAMED = 0.9
+"""The framed rate a policy is ready at (`app.library.policies.readiness`)."""
+ROLLOUT_SEED = 1_000_000
+FRESH_SEED = 10_000
 ROLLOUT_START = "random"
 """Rollouts start anywhere in the arena, as a filmmaker's shots would (seeds of their own,
 never the evaluation's)."""
@@ -64,8 +68,10 @@ class TakeoverPlan:
     """Corrected rollouts per round."""
     method: str = "bc"
     """The improve jobs' learner ("bc" or "gail", `ImproveConfig.method`)."""
-    epochs: int = 30
-    """BC epochs of every training here (start, improve, fresh demos)."""
+    epochs: int = 100
+    """BC epochs of the improve jobs and of the fresh-demo comparisons. At 30 epochs BC
+    on about 1,400 transitions is seed-sensitive: one seed in three stalled short of the
+    target size in every episode (0% framed), where 100 epochs framed 100% with all three."""
     gail_timesteps: int = 100_000
     eval_episodes: int = 100
     operator: str = "none"
@@ -76,6 +82,8 @@ class TakeoverPlan:
     """Fresh-demo comparisons: as many demos as the corrections' steps buy, then twice,
     four times, ... that many (`fresh_doublings` in all)."""
     seed: int = 0
+    seeds: int = 1
+    """Independent chains (seeds `seed`, `seed + 1`, ...), each with demos of its own."""
 
 
 @dataclass
@@ -181,31 +189,38 @@ class TakeoverExperiment:
 
     # -- the experiment --------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
+        """Every seed's chain (start, rounds, fresh demos), and what they show together."""
+        chains = [self.run_chain(self.plan.seed + k) for k in range(self.plan.seeds)]
+        return {
+            "plan": {**asdict(self.plan), "rule": asdict(self.plan.rule)},
+            "chains": chains,
+            "summary": _summary(chains),
+            "goals": _goals(chains),
+        }
+
+    def run_chain(self, seed: int) -> dict[str, Any]:
+        """One seed: its own expert demos and weak start, its rounds, its fresh demos."""
         plan = self.plan
-        base = seed_demos(self.studio.library, plan.task, plan.base_demos, seed=plan.seed)
+        base = seed_demos(self.studio.library, plan.task, plan.base_demos, seed=100 * seed)
         base_ids = [d.id for d in base if d.id is not None]
-        policy_id, overall, _ = self.train_bc("takeover: expert demos", base_ids, plan.base_epochs, plan.seed)
-        self.log(f"start: policy {policy_id} (BC on {len(base_ids)} demos) framed {overall['framed_rate']:.0%}")
-        rounds: list[dict[str, Any]] = [
-            {"round": 0, "policy_id": policy_id, "framed_rate": overall["framed_rate"], **_headline(overall)}
-        ]
+        policy_id, overall, _ = self.train_bc(f"takeover {seed}: expert demos", base_ids, plan.base_epochs, seed)
+        self.log(
+            f"seed {seed}: start policy {policy_id} (BC on {len(base_ids)} demos) framed {overall['framed_rate']:.0%}"
+        )
+        rounds: list[dict[str, Any]] = [{"round": 0, "policy_id": policy_id, **_headline(overall)}]
         human_steps = 0
         for index in range(1, plan.rounds + 1):
-            results = self._round(index, policy_id)
+            results = self._round(seed, policy_id)
             steps = sum(r.steps for r in results)
             operator_steps = sum(r.operator_steps for r in results)
             human_steps += operator_steps
-            version = self._freeze(f"takeover: round {index} corrections", [r.demo_id for r in results])
+            version = self._freeze(f"takeover {seed}: round {index} corrections", [r.demo_id for r in results])
             request = JobRequest(
                 kind="improve",
                 policy_id=policy_id,
                 dataset_version=version,
-                seed=plan.seed + index,
-                config={
-                    "method": plan.method,
-                    "gail_timesteps": plan.gail_timesteps,
-                    **self._bc_config(plan.epochs),
-                },
+                seed=seed,
+                config={"method": plan.method, "gail_timesteps": plan.gail_timesteps, **self._bc_config(plan.epochs)},
             )
             policy_id, overall = self._train(request)
             rounds.append(
@@ -220,27 +235,25 @@ class TakeoverExperiment:
                     "human_steps_so_far": human_steps,
                     "dataset_version_id": version,
                     "policy_id": policy_id,
-                    "framed_rate": overall["framed_rate"],
                     **_headline(overall),
                     "rollout_results": [asdict(r) for r in results],
                 }
             )
             self.log(
-                f"round {index}: you drove {operator_steps / steps:.1%} of {steps} steps "
+                f"seed {seed}, round {index}: you drove {operator_steps / steps:.1%} of {steps} steps "
                 f"({sum(r.framed for r in results)}/{len(results)} rollouts framed); "
                 f"policy {policy_id} framed {overall['framed_rate']:.0%}"
             )
-        fresh = self._fresh_demos(base_ids, human_steps, base)
+        reached = next((r for r in rounds[1:] if r["framed_rate"] >= GOAL_FRAMED), rounds[-1])
         return {
-            "plan": {**asdict(plan), "rule": asdict(plan.rule)},
+            "seed": seed,
             "base_demo_steps": sum(d.length for d in base),
             "rounds": rounds,
             "human_steps": human_steps,
-            "fresh_demos": fresh,
-            "goals": _goals(rounds, fresh),
+            "fresh_demos": self._fresh_demos(seed, base_ids, reached["human_steps_so_far"], base),
         }
 
-    def _round(self, index: int, policy_id: int) -> list[RolloutResult]:
+    def _round(self, seed: int, policy_id: int) -> list[RolloutResult]:
         plan = self.plan
         clock = [0.0]
         session = TeleopSession(
@@ -252,37 +265,39 @@ class TakeoverExperiment:
         results = []
         try:
             for rollout in range(plan.rollouts):
-                seed = 1_000_000 + 1000 * index + rollout + plan.seed * 100_000
-                session.seed = seed  # each rollout's start draw (random starts) is its own
-                operator = ScriptedOperator(plan.task, session.mapping, plan.rule, plan.operator, seed=seed)
+                # The same shots every round (starts and operators drawn from the same seeds),
+                # so that rounds differ only in the policy being corrected.
+                rollout_seed = ROLLOUT_SEED + 1000 * seed + rollout
+                session.seed = rollout_seed
+                operator = ScriptedOperator(plan.task, session.mapping, plan.rule, plan.operator, seed=rollout_seed)
                 results.append(drive_rollout(session, operator, policy_id, ROLLOUT_START, clock))
         finally:
             session.close()
         return results
 
-    def _fresh_demos(self, base_ids: list[int], human_steps: int, base: list[Any]) -> list[dict[str, Any]]:
-        """BC on the original demos plus fresh expert demos worth the corrections' steps (and doublings)."""
+    def _fresh_demos(self, seed: int, base_ids: list[int], human_steps: int, base: list[Any]) -> list[dict[str, Any]]:
+        """BC on the original demos plus as many fresh expert demos as `human_steps` (the
+        corrections' up to the round that framed 90%) buy, then twice, four times... that."""
         plan = self.plan
         mean_length = sum(d.length for d in base) / len(base)
         bought = max(1, math.floor(human_steps / mean_length))
         counts = [bought * 2**k for k in range(plan.fresh_doublings)]
-        fresh = seed_demos(self.studio.library, plan.task, counts[-1], seed=plan.seed + 10_000)
+        fresh = seed_demos(self.studio.library, plan.task, counts[-1], seed=FRESH_SEED + 100 * seed)
         rows = []
         for count in counts:
             chosen = fresh[:count]
             ids = base_ids + [d.id for d in chosen if d.id is not None]
-            policy_id, overall, _ = self.train_bc(f"takeover: {count} fresh demos", ids, plan.epochs, plan.seed)
+            policy_id, overall, _ = self.train_bc(f"takeover {seed}: {count} fresh demos", ids, plan.epochs, seed)
             rows.append(
                 {
                     "fresh_demos": count,
                     "human_steps": sum(d.length for d in chosen),
                     "policy_id": policy_id,
-                    "framed_rate": overall["framed_rate"],
                     **_headline(overall),
                 }
             )
             self.log(
-                f"fresh demos: {count} ({rows[-1]['human_steps']} steps) -> policy {policy_id} "
+                f"seed {seed}: {count} fresh demos ({rows[-1]['human_steps']} steps) -> policy {policy_id} "
                 f"framed {overall['framed_rate']:.0%}"
             )
         return rows
@@ -290,24 +305,58 @@ class TakeoverExperiment:
 
 def _headline(overall: dict[str, Any]) -> dict[str, float]:
     return {
+        "framed_rate": float(overall["framed_rate"]),
         "completed_rate": float(overall.get("success_rate", 0.0)),
         "mean_return": float(overall.get("mean_return", 0.0)),
     }
 
 
-def _goals(rounds: list[dict[str, Any]], fresh: list[dict[str, Any]]) -> dict[str, Any]:
-    start, corrected = rounds[0], rounds[1:]
+def _mean_std(values: list[float]) -> dict[str, float]:
+    mean = sum(values) / len(values)
+    return {"mean": mean, "std": math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))}
+
+
+def _summary(chains: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per round, over the seeds: the policy's framed rate and the share of steps you drove."""
+    rows = []
+    for index in range(len(chains[0]["rounds"])):
+        at = [chain["rounds"][index] for chain in chains]
+        row: dict[str, Any] = {"round": index, "framed_rate": _mean_std([r["framed_rate"] for r in at])}
+        if index > 0:
+            row["intervention_rate"] = _mean_std([r["intervention_rate"] for r in at])
+            row["human_steps_so_far"] = _mean_std([float(r["human_steps_so_far"]) for r in at])
+        rows.append(row)
+    return rows
+
+
+def _chain_goals(chain: dict[str, Any]) -> dict[str, Any]:
+    start, corrected = chain["rounds"][0], chain["rounds"][1:]
     rates = [r["intervention_rate"] for r in corrected]
-    best = max((r["framed_rate"] for r in corrected), default=0.0)
-    reached = next((r for r in corrected if r["framed_rate"] >= 0.9), None)
-    matched_fresh = next((f for f in fresh if f["framed_rate"] >= best), None)
+    reached = next((r for r in corrected if r["framed_rate"] >= GOAL_FRAMED), None)
+    same_steps = chain["fresh_demos"][0]
+    matched = next((f for f in chain["fresh_demos"] if f["framed_rate"] >= GOAL_FRAMED), None)
     return {
         "start_below_half": start["framed_rate"] < 0.5,
-        "framed_90_within_3_rounds": reached is not None and reached["round"] <= 3,
         "round_reaching_90": reached["round"] if reached else None,
         "intervention_falls_each_round": all(b < a for a, b in itertools.pairwise(rates)),
         "human_steps_to_90": reached["human_steps_so_far"] if reached else None,
-        "fresh_demo_steps_to_match": matched_fresh["human_steps"] if matched_fresh else None,
+        "fresh_demos_with_those_steps_framed": same_steps["framed_rate"],
+        "fresh_demo_steps_to_90": matched["human_steps"] if matched else None,
+    }
+
+
+def _goals(chains: list[dict[str, Any]]) -> dict[str, Any]:
+    per_seed = [_chain_goals(chain) for chain in chains]
+    summary = _summary(chains)
+    mean_rates = [row["intervention_rate"]["mean"] for row in summary[1:]]
+    return {
+        "per_seed": per_seed,
+        "every_start_below_half": all(g["start_below_half"] for g in per_seed),
+        "framed_90_within_3_rounds_every_seed": all(
+            g["round_reaching_90"] is not None and g["round_reaching_90"] <= 3 for g in per_seed
+        ),
+        "mean_intervention_falls_each_round": all(b < a for a, b in itertools.pairwise(mean_rates)),
+        "intervention_falls_each_round_every_seed": all(g["intervention_falls_each_round"] for g in per_seed),
     }
 
 
@@ -322,42 +371,70 @@ def write_takeover_report(report: dict[str, Any], out: Path) -> list[Path]:
 
 
 def format_takeover_report(report: dict[str, Any]) -> str:
-    plan = report["plan"]
+    plan, summary = report["plan"], report["summary"]
+    seeds = len(report["chains"])
     lines = [
         f"# Learning from corrections: {plan['task']} control, {plan['rounds']} rounds of "
-        f"{plan['rollouts']} corrected rollouts ({plan['method']})",
+        f"{plan['rollouts']} corrected rollouts, improve method {plan['method']}, {seeds} seed(s)",
         "",
-        "| round | policy | framed (100 episodes) | completed | rollouts framed | you drove | takeovers | "
-        "human steps so far |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "Over the seeds (mean +- std):",
+        "",
+        "| round | framed (policy, 100 episodes) | you drove (share of rollout steps) | human steps so far |",
+        "| --- | --- | --- | --- |",
     ]
-    for r in report["rounds"]:
-        if r["round"] == 0:
+    for row in summary:
+        framed = _pct(row["framed_rate"])
+        if row["round"] == 0:
+            lines.append(f"| start (BC on {plan['base_demos']} demos) | {framed} | - | - |")
+        else:
+            steps = row["human_steps_so_far"]
             lines.append(
-                f"| start (BC on {plan['base_demos']} demos) | {r['policy_id']} | {r['framed_rate']:.0%} | "
-                f"{r['completed_rate']:.0%} | - | - | - | {report['base_demo_steps']} (the demos) |"
+                f"| {row['round']} | {framed} | {_pct(row['intervention_rate'], 1)} | "
+                f"{steps['mean']:.0f} +- {steps['std']:.0f} |"
             )
-            continue
-        lines.append(
-            f"| {r['round']} | {r['policy_id']} | {r['framed_rate']:.0%} | {r['completed_rate']:.0%} | "
-            f"{r['rollouts_framed']}/{r['rollouts']} | {r['intervention_rate']:.1%} ({r['operator_steps']} of "
-            f"{r['steps']} steps) | {r['takeovers']} | {r['human_steps_so_far']} |"
-        )
+    for chain in report["chains"]:
+        lines += [
+            "",
+            f"Seed {chain['seed']} (its expert demos: {chain['base_demo_steps']} steps):",
+            "",
+            "| round | policy | framed | completed | rollouts framed | you drove | takeovers | human steps so far |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for r in chain["rounds"]:
+            if r["round"] == 0:
+                lines.append(
+                    f"| start | {r['policy_id']} | {r['framed_rate']:.0%} | {r['completed_rate']:.0%} | - | - | - | - |"
+                )
+                continue
+            lines.append(
+                f"| {r['round']} | {r['policy_id']} | {r['framed_rate']:.0%} | {r['completed_rate']:.0%} | "
+                f"{r['rollouts_framed']}/{r['rollouts']} | {r['intervention_rate']:.1%} ({r['operator_steps']} of "
+                f"{r['steps']}) | {r['takeovers']} | {r['human_steps_so_far']} |"
+            )
+        lines += [
+            "",
+            "| fresh expert demos added | their steps | policy | framed | completed |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        lines += [
+            f"| {f['fresh_demos']} | {f['human_steps']} | {f['policy_id']} | {f['framed_rate']:.0%} | "
+            f"{f['completed_rate']:.0%} |"
+            for f in chain["fresh_demos"]
+        ]
+    goals = {k: v for k, v in report["goals"].items() if k != "per_seed"}
     lines += [
         "",
-        "The round's framed rate is its improved policy's; the rollouts are the policy before it, corrected.",
+        "A round's framed rate is the policy its improve job trained; its rollouts are of the policy "
+        "before, corrected.",
         "",
-        "| fresh expert demos added | their steps | policy | framed | completed |",
-        "| --- | --- | --- | --- | --- |",
+        "Goals: " + ", ".join(f"{k} = {v}" for k, v in goals.items()),
+        "",
     ]
-    lines += [
-        f"| {f['fresh_demos']} | {f['human_steps']} | {f['policy_id']} | {f['framed_rate']:.0%} | "
-        f"{f['completed_rate']:.0%} |"
-        for f in report["fresh_demos"]
-    ]
-    goals = report["goals"]
-    lines += ["", "Goals: " + ", ".join(f"{k} = {v}" for k, v in goals.items()), ""]
     return "\n".join(lines)
+
+
+def _pct(stats: dict[str, float], digits: int = 0) -> str:
+    return f"{100 * stats['mean']:.{digits}f}% +- {100 * stats['std']:.{digits}f}"
 
 
 def _plot(report: dict[str, Any], path: Path) -> None:
@@ -366,32 +443,38 @@ def _plot(report: dict[str, Any], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rounds = report["rounds"]
-    figure, (framed_axis, steps_axis) = plt.subplots(1, 2, figsize=(10, 3.8))
-    framed_axis.plot([r["round"] for r in rounds], [100 * r["framed_rate"] for r in rounds], "o-", label="policy")
-    corrected = rounds[1:]
-    framed_axis.plot(
-        [r["round"] for r in corrected],
-        [100 * r["intervention_rate"] for r in corrected],
-        "s--",
-        label="you drove (% of rollout steps)",
-    )
-    framed_axis.axhline(90, color="grey", lw=0.8, ls=":")
-    framed_axis.set(xlabel="round", ylabel="percent", title="Framed shots and takeovers per round", ylim=(0, 105))
-    framed_axis.set_xticks([r["round"] for r in rounds])
-    framed_axis.legend(loc="center right")
-    steps_axis.plot(
-        [r["human_steps_so_far"] for r in corrected],
-        [100 * r["framed_rate"] for r in corrected],
-        "o-",
-        label="corrections",
-    )
-    fresh = report["fresh_demos"]
-    steps_axis.plot(
-        [f["human_steps"] for f in fresh], [100 * f["framed_rate"] for f in fresh], "s--", label="fresh demos"
-    )
-    steps_axis.set(xlabel="human-driven steps", ylabel="framed (%)", title="Framed per human step", ylim=(0, 105))
-    steps_axis.legend(loc="lower right")
+    figure, (rounds_axis, steps_axis) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for k, chain in enumerate(report["chains"]):
+        rounds, corrected = chain["rounds"], chain["rounds"][1:]
+        label = k == 0
+        rounds_axis.plot(
+            [r["round"] for r in rounds], [100 * r["framed_rate"] for r in rounds], "o-", color="tab:blue",
+            alpha=0.7, label="framed (policy)" if label else None,
+        )  # fmt: skip
+        rounds_axis.plot(
+            [r["round"] for r in corrected], [100 * r["intervention_rate"] for r in corrected], "s--",
+            color="tab:orange", alpha=0.7, label="you drove (% of rollout steps)" if label else None,
+        )  # fmt: skip
+        steps_axis.plot(
+            [0] + [r["human_steps_so_far"] for r in corrected], [100 * r["framed_rate"] for r in rounds], "o-",
+            color="tab:blue", alpha=0.7, label="corrections" if label else None,
+        )  # fmt: skip
+        fresh = chain["fresh_demos"]
+        fresh_framed = [100 * rounds[0]["framed_rate"]] + [100 * f["framed_rate"] for f in fresh]
+        steps_axis.plot(
+            [0] + [f["human_steps"] for f in fresh], fresh_framed, "s--", color="tab:green", alpha=0.7,
+            label="fresh demos" if label else None,
+        )  # fmt: skip
+    rounds_axis.axhline(100 * GOAL_FRAMED, color="grey", lw=0.8, ls=":")
+    rounds_axis.set(xlabel="round", ylabel="percent", title="Framed shots and takeovers per round", ylim=(-3, 105))
+    rounds_axis.set_xticks(range(report["plan"]["rounds"] + 1))
+    rounds_axis.legend(loc="center right", fontsize=8)
+    steps_axis.axhline(100 * GOAL_FRAMED, color="grey", lw=0.8, ls=":")
+    steps_axis.set(
+        xlabel="human-driven steps beyond the first demos", ylabel="framed (%)", title="Framed per human step",
+        ylim=(-3, 105),
+    )  # fmt: skip
+    steps_axis.legend(loc="lower right", fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)

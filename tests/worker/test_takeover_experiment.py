@@ -25,7 +25,8 @@ def test_the_takeover_experiment_runs_end_to_end_and_reports_each_round(studio, 
     )
     report = TakeoverExperiment(studio, plan, run_jobs=run_jobs, log=lambda _: None).run()
 
-    start, corrected = report["rounds"]
+    (chain,) = report["chains"]
+    start, corrected = chain["rounds"]
     assert corrected["rollouts"] == 2 and corrected["steps"] > 0
     assert corrected["intervention_rate"] == corrected["operator_steps"] / corrected["steps"]
     # The round's rollouts are corrected demos in the library, each saying who drove every step.
@@ -40,11 +41,12 @@ def test_the_takeover_experiment_runs_end_to_end_and_reports_each_round(studio, 
     assert improved.parent_policy_id == start["policy_id"]
     assert corrected["dataset_version_id"] in improved.lineage["dataset_version_ids"]
     assert 0.0 <= corrected["framed_rate"] <= 1.0
-    (fresh,) = report["fresh_demos"]
+    (fresh,) = chain["fresh_demos"]
     assert fresh["fresh_demos"] >= 1 and fresh["human_steps"] > 0
 
     paths = write_takeover_report(report, tmp_path / "report")
-    assert json.loads(paths[0].read_text())["rounds"][1]["policy_id"] == corrected["policy_id"]
+    assert json.loads(paths[0].read_text())["chains"][0]["rounds"][1]["policy_id"] == corrected["policy_id"]
+    assert report["summary"][1]["intervention_rate"]["mean"] == corrected["intervention_rate"]
     assert "| 1 |" in paths[1].read_text()
     assert (
         paths[2].stat().st_size > 10_000 and np.frombuffer(paths[2].read_bytes()[:8], np.uint8)[1:4].tobytes() == b"PNG"

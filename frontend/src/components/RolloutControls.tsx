@@ -66,7 +66,7 @@ export function RolloutControls({ start, operator, canStart }: { start: Start; o
           title={`From start ${start}; the policy drives, you may take over`}
           onClick={() => teleop.rollout(chosen, start, operator)}
         >
-          ▶ Run policy
+          Run policy
         </button>
       </div>
       {loadError ? (

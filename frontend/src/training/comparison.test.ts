@@ -214,6 +214,10 @@ describe("policyMetrics", () => {
     const kept = selection({ selection: { chosen_steps: 1_000_000 } });
     expect(kept).toEqual({ chosenSteps: 1_000_000, lastPolicy: null });
     expect(selectionText(kept!, label)).toBeNull();
+    const parent = selection({
+      selection: { chosen_steps: 0, last_policy: { steps: 100_000, framed_rate: 0.2, mean_return: 3.5 } },
+    });
+    expect(selectionText(parent!, label)).toBe("kept the policy it started from; the last (100k) framed 20%");
     expect(selection({})).toBeNull();
     expect(selection({ selection: { chosen_steps: "600k" } })).toBeNull();
   });

@@ -16,6 +16,18 @@ const int = (value: unknown) => (typeof value === "number" && Number.isFinite(va
 
 export function jobInfo(job: Pick<Job, "kind" | "config">): JobInfo {
   const c = job.config;
+  if (job.kind === "improve") {
+    // app.jobs.config.ImproveConfig: its learner is `method`, its data the corrections'
+    // version (the task is the parent policy's, not stored with the job).
+    const method = str(c["method"]);
+    return {
+      algo: method ? `improve (${method})` : "improve",
+      task: null,
+      datasetVersion: int(c["dataset_version_id"]),
+      seed: int(c["seed"]),
+      totalTimesteps: method === "gail" ? int(c["gail_timesteps"]) : null,
+    };
+  }
   return {
     algo: str(c["algo"]) ?? job.kind,
     task: str(c["task"]),

@@ -161,6 +161,10 @@ export function selectionText(chosen: Selection, stepsLabel: (steps: number) => 
   if (!last) return null;
   const when = last.steps === null ? "" : ` (${stepsLabel(last.steps)})`;
   const framed = last.framedRate === null ? "not measured" : pct(last.framedRate);
+  if (chosen.chosenSteps === 0) {
+    // An improve job's GAIL fine-tune whose candidates all framed less than its start.
+    return `kept the policy it started from; the last${when} framed ${framed}`;
+  }
   return `kept the policy of ${stepsLabel(chosen.chosenSteps)} steps; the last${when} framed ${framed}`;
 }
 

@@ -75,6 +75,17 @@ describe("status helpers", () => {
 });
 
 describe("jobInfo", () => {
+  it("reads an improve job's learner and corrections from its config", () => {
+    const config = { parent_policy_id: 3, dataset_version_id: 7, method: "gail", seed: 2, gail_timesteps: 100000 };
+    expect(jobInfo({ kind: "improve", config })).toEqual({
+      algo: "improve (gail)",
+      task: null,
+      datasetVersion: 7,
+      seed: 2,
+      totalTimesteps: 100000,
+    });
+    expect(jobInfo({ kind: "improve", config: { ...config, method: "bc" } }).totalTimesteps).toBeNull();
+  });
   it("reads a train job's config, and an eval job's kind", () => {
     expect(jobInfo({ kind: "train", config: { algo: "gail", task: "base", dataset_version: 3, seed: 1, total_timesteps: 50000 } })).toEqual({
       algo: "gail",
