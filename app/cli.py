@@ -76,10 +76,7 @@ def add_experiments(kinds: argparse._SubParsersAction) -> None:
     takeover.add_argument("--rounds", type=positive_int, default=3)
     takeover.add_argument("--rollouts", type=positive_int, default=10, help="corrected rollouts per round")
     takeover.add_argument("--method", choices=("bc", "gail"), default="bc", help="the improve jobs' learner")
-    takeover.add_argument("--base-epochs", type=positive_int, default=30, help="BC epochs of the weak start")
-    takeover.add_argument(
-        "--epochs", type=positive_int, default=100, help="BC epochs of the improve jobs and the fresh-demo comparisons"
-    )
+    takeover.add_argument("--epochs", type=positive_int, default=30, help="BC epochs of every training")
     takeover.add_argument("--gail-timesteps", type=positive_int, default=100_000, help="method gail: fine-tune steps")
     takeover.add_argument("--eval-episodes", type=positive_int, default=100)
     takeover.add_argument("--operator", default="none", help="the expert's operator model: none, steady, ...")
@@ -357,7 +354,6 @@ def _run_experiment_takeover(args: argparse.Namespace) -> int:
         rollouts=args.rollouts,
         method=args.method,
         epochs=args.epochs,
-        base_epochs=args.base_epochs,
         gail_timesteps=args.gail_timesteps,
         eval_episodes=args.eval_episodes,
         operator=args.operator,

@@ -22,7 +22,20 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from robot.agent.takeover import rate_limited
 from robot.spaces import ACTION_FIELDS
+
+__all__ = [
+    "AxisBinding",
+    "StickMapping",
+    "apply_deadzone",
+    "axes_for_action",
+    "deadman_held",
+    "rate_limited",
+    "target_action",
+]
+"""`rate_limited` is the robot agent's own (a takeover on the robot ramps exactly as the same
+stick ramps in capture), re-exported here with the rest of the mapping."""
 
 
 class AxisBinding(BaseModel):
@@ -76,11 +89,6 @@ def target_action(task: str, axes: list[float], mapping: StickMapping) -> list[f
         value = apply_deadzone(raw, mapping.deadzone)
         action.append(-value if binding.invert else value)
     return action
-
-
-def rate_limited(previous: list[float], target: list[float], max_change: float) -> list[float]:
-    """Move each value of `previous` towards `target` by at most `max_change`."""
-    return [p + max(-max_change, min(max_change, t - p)) for p, t in zip(previous, target, strict=True)]
 
 
 def axes_for_action(task: str, action: list[float], mapping: StickMapping, n_axes: int = 4) -> list[float]:

@@ -38,7 +38,8 @@ class TakeoverRule:
     the subject at its edge (12 frame units off in x, or 8 in y). Taking over above
     `take_over_at` (before the shot is lost, as a filmmaker would) and handing back below
     `hand_back_at` (hysteresis) keeps the hand-overs few and long, as a person's are; a
-    lost subject is always taken over. The defaults were chosen by `dolly experiment
+    lost subject is always taken over, and so is a robot that stopped short of the shot
+    (`stall_steps`). The defaults were chosen by `dolly experiment
     takeover` (docs/results.md): taking over only at the window's edge (1.0) corrects too
     late for the shot's end to be framed."""
 
@@ -53,6 +54,14 @@ class TakeoverRule:
     patience_steps: int = 10
     """A policy that is bringing the error down is left to it: the operator takes over only
     when the error is no smaller than it was this many steps (a third of a second) ago."""
+    stall_steps: int = 30
+    """A robot standing still short of the shot's size for this long (a second) has
+    stalled, however well framed: taken over too, to finish the approach. (BC policies
+    can settle a hair short of the target size and wait there until the episode's time
+    runs out: the first runs of the experiment saw a round of ten such timeouts that
+    the framing rule alone never took over.)"""
+    stall_speed_m_s: float = 0.02
+    """Slower than this is standing still."""
 
 
 def framing_error(telemetry: p.Telemetry, config: TaskConfig | None = None) -> float:
@@ -84,6 +93,7 @@ class ScriptedOperator:
         self.driving = False
         self._driven_for = 0
         self._errors: list[float] = []
+        self._still_for = 0
         self.takeovers = 0
 
     def input_for(self, telemetry: p.Telemetry | None, observation: np.ndarray, t_ms: float) -> p.InputMessage:
@@ -97,11 +107,16 @@ class ScriptedOperator:
             # Too soon to tell whether it is improving: wait (a lost subject is taken over).
             before = self._errors[-1 - patience] if len(self._errors) > patience else math.inf
             settled = len(self._errors) > self.rule.grace_steps or math.isinf(error)
-            if not self.driving and settled and error > self.rule.take_over_at and error >= before:
+            short_and_still = telemetry.errors.area < 0 and abs(telemetry.speed_m_s) < self.rule.stall_speed_m_s
+            self._still_for = self._still_for + 1 if short_and_still else 0
+            drifting = error > self.rule.take_over_at and error >= before
+            stalled = self._still_for >= self.rule.stall_steps
+            if not self.driving and settled and (drifting or stalled):
                 self.driving, self._driven_for = True, 0
                 self.takeovers += 1
             elif self.driving and self._driven_for >= self.rule.min_steps and error < self.rule.hand_back_at:
                 self.driving = False
+                self._still_for = 0
         if not self.driving:
             return p.InputMessage(axes=[0.0] * 4, buttons=RELEASED_BUTTONS, t=t_ms, pad="scripted operator")
         self._driven_for += 1

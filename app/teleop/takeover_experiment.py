@@ -62,16 +62,18 @@ class TakeoverPlan:
     task: str = "full"
     base_demos: int = 2
     """Expert demos of the weak starting policy (2: about a third of its shots framed)."""
-    base_epochs: int = 30
     rounds: int = 3
     rollouts: int = 10
     """Corrected rollouts per round."""
     method: str = "bc"
     """The improve jobs' learner ("bc" or "gail", `ImproveConfig.method`)."""
-    epochs: int = 100
-    """BC epochs of the improve jobs and of the fresh-demo comparisons. At 30 epochs BC
-    on about 1,400 transitions is seed-sensitive: one seed in three stalled short of the
-    target size in every episode (0% framed), where 100 epochs framed 100% with all three."""
+    epochs: int = 30
+    """BC epochs of every training here: the weak start, the improve jobs, the controls and
+    the fresh-demo comparisons, so that no route gains from training settings another
+    lacks (BC's default, `BCConfig.n_epochs`). The start is weak from too little training
+    on its demos: BC at 100 epochs on the same two demos frames 100%, which is why every
+    round also retrains the base demos alone for as many gradient steps as its improve
+    job took (the control)."""
     gail_timesteps: int = 100_000
     eval_episodes: int = 100
     operator: str = "none"
@@ -180,12 +182,24 @@ class TakeoverExperiment:
 
     def train_bc(self, name: str, demo_ids: list[int], epochs: int, seed: int) -> tuple[int, dict[str, Any], int]:
         version = self._freeze(name, demo_ids)
+        policy_id, overall = self.train_bc_on(version, epochs, seed)
+        return policy_id, overall, version
+
+    def train_bc_on(self, version: int, epochs: int, seed: int) -> tuple[int, dict[str, Any]]:
         request = JobRequest.model_validate(
             {"kind": "train", "algo": "bc", "task": self.plan.task, "dataset_version": version, "seed": seed,
              "config": self._bc_config(epochs)}
         )  # fmt: skip
-        policy_id, overall = self._train(request)
-        return policy_id, overall, version
+        return self._train(request)
+
+    def _control(self, policy_id: int, base_version: int, seed: int) -> dict[str, Any]:
+        """The base demos alone, retrained for as many gradient steps as the improve job that
+        made `policy_id` took on its aggregate: what training longer gives without corrections."""
+        lineage = self.studio.policies.get(policy_id).lineage or {}
+        base_steps, corrected_steps = int(lineage.get("base_steps", 0)), int(lineage.get("corrected_steps", 0))
+        epochs = math.ceil(self.plan.epochs * (base_steps + corrected_steps) / max(1, base_steps))
+        control_id, overall = self.train_bc_on(base_version, epochs, seed)
+        return {"policy_id": control_id, "epochs": epochs, **_headline(overall)}
 
     # -- the experiment --------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
@@ -203,7 +217,7 @@ class TakeoverExperiment:
         plan = self.plan
         base = seed_demos(self.studio.library, plan.task, plan.base_demos, seed=100 * seed)
         base_ids = [d.id for d in base if d.id is not None]
-        policy_id, overall, _ = self.train_bc(f"takeover {seed}: expert demos", base_ids, plan.base_epochs, seed)
+        policy_id, overall, base_version = self.train_bc(f"takeover {seed}: expert demos", base_ids, plan.epochs, seed)
         self.log(
             f"seed {seed}: start policy {policy_id} (BC on {len(base_ids)} demos) framed {overall['framed_rate']:.0%}"
         )
@@ -215,14 +229,25 @@ class TakeoverExperiment:
             operator_steps = sum(r.operator_steps for r in results)
             human_steps += operator_steps
             version = self._freeze(f"takeover {seed}: round {index} corrections", [r.demo_id for r in results])
-            request = JobRequest(
-                kind="improve",
-                policy_id=policy_id,
-                dataset_version=version,
-                seed=seed,
-                config={"method": plan.method, "gail_timesteps": plan.gail_timesteps, **self._bc_config(plan.epochs)},
-            )
-            policy_id, overall = self._train(request)
+            improved = operator_steps > 0
+            control: dict[str, Any] | None = None
+            if improved:
+                request = JobRequest(
+                    kind="improve",
+                    policy_id=policy_id,
+                    dataset_version=version,
+                    seed=seed,
+                    config={
+                        "method": plan.method,
+                        "gail_timesteps": plan.gail_timesteps,
+                        **self._bc_config(plan.epochs),
+                    },
+                )
+                policy_id, overall = self._train(request)
+                if plan.method == "bc":
+                    control = self._control(policy_id, base_version, seed)
+            # else: the filmmaker never took over, so there is nothing to learn (an improve
+            # job would refuse, rightly): the policy goes on to the next round as it is.
             rounds.append(
                 {
                     "round": index,
@@ -234,15 +259,19 @@ class TakeoverExperiment:
                     "takeovers": sum(r.takeovers for r in results),
                     "human_steps_so_far": human_steps,
                     "dataset_version_id": version,
+                    "improved": improved,
+                    "control": control,
                     "policy_id": policy_id,
                     **_headline(overall),
                     "rollout_results": [asdict(r) for r in results],
                 }
             )
+            outcome = f"policy {policy_id} framed {overall['framed_rate']:.0%}" if improved else "nothing to correct"
+            if control is not None:
+                outcome += f"; the base alone at {control['epochs']} epochs framed {control['framed_rate']:.0%}"
             self.log(
                 f"seed {seed}, round {index}: you drove {operator_steps / steps:.1%} of {steps} steps "
-                f"({sum(r.framed for r in results)}/{len(results)} rollouts framed); "
-                f"policy {policy_id} framed {overall['framed_rate']:.0%}"
+                f"({sum(r.framed for r in results)}/{len(results)} rollouts framed); {outcome}"
             )
         reached = next((r for r in rounds[1:] if r["framed_rate"] >= GOAL_FRAMED), rounds[-1])
         return {
@@ -397,19 +426,21 @@ def format_takeover_report(report: dict[str, Any]) -> str:
             "",
             f"Seed {chain['seed']} (its expert demos: {chain['base_demo_steps']} steps):",
             "",
-            "| round | policy | framed | completed | rollouts framed | you drove | takeovers | human steps so far |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+            "| round | policy | framed | completed | rollouts framed | you drove | takeovers | human steps so far "
+            "| control: the base alone, as many steps |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for r in chain["rounds"]:
             if r["round"] == 0:
                 lines.append(
-                    f"| start | {r['policy_id']} | {r['framed_rate']:.0%} | {r['completed_rate']:.0%} | - | - | - | - |"
+                    f"| start | {r['policy_id']} | {r['framed_rate']:.0%} | {r['completed_rate']:.0%} |" + " - |" * 5
                 )
                 continue
+            policy = r["policy_id"] if r.get("improved", True) else f"{r['policy_id']} (kept: nothing to correct)"
             lines.append(
-                f"| {r['round']} | {r['policy_id']} | {r['framed_rate']:.0%} | {r['completed_rate']:.0%} | "
+                f"| {r['round']} | {policy} | {r['framed_rate']:.0%} | {r['completed_rate']:.0%} | "
                 f"{r['rollouts_framed']}/{r['rollouts']} | {r['intervention_rate']:.1%} ({r['operator_steps']} of "
-                f"{r['steps']}) | {r['takeovers']} | {r['human_steps_so_far']} |"
+                f"{r['steps']}) | {r['takeovers']} | {r['human_steps_so_far']} | {_control_cell(r.get('control'))} |"
             )
         lines += [
             "",
@@ -431,6 +462,12 @@ def format_takeover_report(report: dict[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _control_cell(control: dict[str, Any] | None) -> str:
+    if control is None:
+        return "-"
+    return f"{control['framed_rate']:.0%} ({control['epochs']} epochs, policy {control['policy_id']})"
 
 
 def _pct(stats: dict[str, float], digits: int = 0) -> str:

@@ -38,11 +38,8 @@ class TakeoverLimits:
 
 
 def rate_limited(previous: list[float], target: list[float], max_change: float) -> list[float]:
-    """Move each value of `previous` towards `target` by at most `max_change`.
-
-    A copy of `app.teleop.mapping.rate_limited` (three lines): `robot/` imports nothing of
-    the studio's (tests/test_architecture.py), and a takeover must ramp on the robot exactly
-    as the same stick ramps in capture."""
+    """Move each value of `previous` towards `target` by at most `max_change`: the ramp of
+    a takeover here, and of every stick in capture (`app.teleop.mapping` uses this one)."""
     return [p + max(-max_change, min(max_change, t - p)) for p, t in zip(previous, target, strict=True)]
 
 

@@ -4,25 +4,28 @@ the scripted expert corrects through the teleop session, an improve job, fresh d
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 
+from app.jobs.queue import JobQueue
+from app.teleop.scripted_operator import TakeoverRule
 from app.teleop.takeover_experiment import TakeoverExperiment, TakeoverPlan, write_takeover_report
 from worker.experiments import run_any_job
 from worker.runner import Worker
 
 
-def test_the_takeover_experiment_runs_end_to_end_and_reports_each_round(studio, tmp_path):
-    def run_jobs(studio) -> None:
-        worker = Worker(studio.settings, run_job=run_any_job)
-        try:
-            worker.run(exit_when_idle=True)
-        finally:
-            worker.close()
+def run_jobs(studio) -> None:
+    """A worker in this process, until the queue is empty (the command starts `dolly worker`)."""
+    worker = Worker(studio.settings, run_job=run_any_job)
+    try:
+        worker.run(exit_when_idle=True)
+    finally:
+        worker.close()
 
-    plan = TakeoverPlan(
-        base_demos=1, base_epochs=2, rounds=1, rollouts=2, epochs=2, eval_episodes=3, fresh_doublings=1, seed=3
-    )
+
+def test_the_takeover_experiment_runs_end_to_end_and_reports_each_round(studio, tmp_path):
+    plan = TakeoverPlan(base_demos=1, rounds=1, rollouts=2, epochs=2, eval_episodes=3, fresh_doublings=1, seed=3)
     report = TakeoverExperiment(studio, plan, run_jobs=run_jobs, log=lambda _: None).run()
 
     (chain,) = report["chains"]
@@ -41,6 +44,12 @@ def test_the_takeover_experiment_runs_end_to_end_and_reports_each_round(studio, 
     assert improved.parent_policy_id == start["policy_id"]
     assert corrected["dataset_version_id"] in improved.lineage["dataset_version_ids"]
     assert 0.0 <= corrected["framed_rate"] <= 1.0
+    # The control: the base demos alone, for as many gradient steps as the improve job took.
+    control = studio.policies.get(corrected["control"]["policy_id"])
+    assert control.dataset_version_id == studio.policies.get(start["policy_id"]).dataset_version_id
+    lineage = improved.lineage
+    expected_epochs = math.ceil(2 * (lineage["base_steps"] + lineage["corrected_steps"]) / lineage["base_steps"])
+    assert corrected["control"]["epochs"] == expected_epochs
     (fresh,) = chain["fresh_demos"]
     assert fresh["fresh_demos"] >= 1 and fresh["human_steps"] > 0
 
@@ -51,3 +60,13 @@ def test_the_takeover_experiment_runs_end_to_end_and_reports_each_round(studio, 
     assert (
         paths[2].stat().st_size > 10_000 and np.frombuffer(paths[2].read_bytes()[:8], np.uint8)[1:4].tobytes() == b"PNG"
     )
+
+
+def test_a_round_nobody_took_over_keeps_its_policy_and_queues_nothing(studio):
+    never = TakeoverRule(take_over_at=math.inf)
+    plan = TakeoverPlan(base_demos=1, rounds=1, rollouts=1, epochs=1, eval_episodes=1, fresh_doublings=1, rule=never)
+    report = TakeoverExperiment(studio, plan, run_jobs=run_jobs, log=lambda _: None).run()
+    start, untouched = report["chains"][0]["rounds"]
+    assert untouched["operator_steps"] == 0 and not untouched["improved"]
+    assert untouched["policy_id"] == start["policy_id"]
+    assert not any(job.kind == "improve" for job in JobQueue(studio.db).page()[0])
