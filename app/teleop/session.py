@@ -108,6 +108,7 @@ class TeleopSession:
         self._storage_retry_at = 0.0
         self._pad_lost = False
         self._outbox: list[Any] = []
+        self._stepped_at = 0.0
         self._env: DollyInEnv | None = None
         self._make_env()
 
@@ -304,7 +305,15 @@ class TeleopSession:
 
     def tick(self) -> tuple[p.Telemetry, bytes]:
         """One control step: apply the latest input, step the env, render the view."""
+        return self.step(), self.frame()
+
+    def step(self) -> p.Telemetry:
+        """One control step without its picture: apply the latest input, step the env.
+
+        The WebSocket sends this step's telemetry before it renders the frame (`frame`), so
+        that the client learns the robot obeyed a takeover a render sooner."""
         now = self.clock()
+        self._stepped_at = now
         fresh, held, connected = self._input_status(now)
         self._pad_lost = not connected and self.latest is not None
         if self.storage_error is not None and now >= self._storage_retry_at:
@@ -326,7 +335,11 @@ class TeleopSession:
                 self.action = [0.0] * len(self.action)  # stale input or dead-man released: stop now
                 self.driver = "you"
             self._step(now)
-        return self._telemetry(now, fresh, held, connected), self._frame(now)
+        return self._telemetry(now, fresh, held, connected)
+
+    def frame(self) -> bytes:
+        """The camera view of the latest step, as `step` left it (JPEG)."""
+        return self._frame(self._stepped_at)
 
     def _update_pause(self, now: float) -> None:
         """Pause a take while it cannot go on (no pad, or no storage); resume when it can."""

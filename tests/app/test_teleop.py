@@ -368,16 +368,17 @@ def test_websocket_a_failed_flush_is_told_paused_and_resumed_with_nothing_lost(s
         assert len(library.load(library.get(saved["demo_id"]))) == stopped["steps"]
 
 
-def test_websocket_a_failing_step_is_reported_and_the_ticker_goes_on(app_client, monkeypatch):
-    real_tick = TeleopSession.tick
+@pytest.mark.parametrize("part", ["step", "frame"])
+def test_websocket_a_failing_step_is_reported_and_the_ticker_goes_on(app_client, monkeypatch, part):
+    real = getattr(TeleopSession, part)
     calls = itertools.count()
 
-    def tick_that_fails_once(self):
+    def fails_once(self):
         if next(calls) == 5:
             raise RuntimeError("the renderer fell over")
-        return real_tick(self)
+        return real(self)
 
-    monkeypatch.setattr(TeleopSession, "tick", tick_that_fails_once)
+    monkeypatch.setattr(TeleopSession, part, fails_once)
     with app_client.websocket_connect("/ws/teleop") as ws:
         assert ws.receive_json()["type"] == "hello"
         seen, _ = read_until(ws, lambda body: body["type"] == "error")

@@ -145,10 +145,11 @@ async def _tick_forever(
     period = 1.0 / session.env.config.control_hz
     next_tick = loop.time()
     failing: str | None = None  # the error of the steps failing in a row: logged and told once
+    frame_failing: str | None = None  # the same for frames
     while True:
         telemetry: p.Telemetry | None = None
         try:
-            telemetry, frame = await loop.run_in_executor(worker, session.tick)
+            telemetry = await loop.run_in_executor(worker, session.step)
             if hub.on_tick is not None:
                 hub.on_tick(session)
         except Exception as error:
@@ -169,8 +170,20 @@ async def _tick_forever(
             await asyncio.sleep(TICK_ERROR_BACKOFF_S)
             next_tick = loop.time()
             continue
+        # The step's telemetry first (it says what the robot did: a takeover obeyed), then
+        # its picture, rendered meanwhile: the frame never delays the news.
         await websocket.send_text(telemetry.model_dump_json())
-        await websocket.send_bytes(frame)
+        try:
+            frame = await loop.run_in_executor(worker, session.frame)
+        except Exception as error:
+            reason = f"{type(error).__name__}: {error}"
+            if reason != frame_failing:
+                log.exception("teleop: rendering a frame failed")
+                await _send(websocket, p.Error(message=f"a frame failed: {reason}", about="tick"))
+            frame_failing = reason
+        else:
+            frame_failing = None
+            await websocket.send_bytes(frame)
         next_tick += period
         delay = next_tick - loop.time()
         if delay < -period:  # fell behind (a slow client or machine): do not try to catch up
