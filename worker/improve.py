@@ -138,6 +138,8 @@ def run_improve(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegis
         learner = make_learner(train, ctx, data.trajectories)
     ctx.phase(JobPhaseName.training)
     learner.train()
+    if config.method == "bc":
+        _keep_the_parent_if_better(learner, registry, parent, train, ctx, data)
     lineage = PolicyLineage(
         parent_policy_id=parent.id,
         dataset_version_ids=[*plan.base_version_ids, config.dataset_version_id],
@@ -149,6 +151,37 @@ def run_improve(job: Job, ctx: JobContext, studio: Studio, registry: PolicyRegis
     if config.method == "bc":
         row["total_timesteps"] = 0  # BC steps no env: its budget is its epochs
     return register_policy(job, ctx, registry, learner, train, **row)
+
+
+def _keep_the_parent_if_better(
+    learner: Any, registry: PolicyRegistry, parent: Any, train: TrainConfig, ctx: JobContext, data: Aggregate
+) -> None:
+    """BC from scratch is not sure to beat the policy it corrects: on a few thousand
+    transitions one seed can settle a hair short of the shot's size and time out every
+    episode (docs/results.md, "Learning from corrections"). So the parent is the first
+    candidate, as it is for a GAIL fine-tune: both are scored on the selection episodes
+    (never the evaluation's) and the job keeps the better, saying so in
+    `metrics["selection"]`. Only a parent of the same network (a BC or GAIL policy of
+    BC's shape) can stand in; any other is left out of the choice."""
+    from worker.algorithms.selection import BestPolicySelection
+
+    if train.selection.every is None or parent.algo not in ("bc", "gail"):
+        return
+    candidate = load_sb3_policy(registry, parent.id, parent.algo)
+    shapes = {name: tuple(value.shape) for name, value in candidate.state_dict().items()}
+    if shapes != {name: tuple(value.shape) for name, value in learner.policy.state_dict().items()}:
+        ctx.log(f"policy {parent.id}'s network differs in shape from BC's: not a candidate")
+        return
+    ctx.phase(JobPhaseName.choosing)
+    selection = BestPolicySelection(train)
+    before = selection.consider(0, candidate)
+    trained_steps = train.bc.n_epochs * (data.corrected_steps + data.base_steps)
+    learner.selection_summary = selection.finish(trained_steps, learner.policy)
+    kept = learner.selection_summary is not None and learner.selection_summary["chosen_steps"] == 0
+    ctx.log(
+        f"selection: the parent framed {before['framed_rate']:.0%}, the retrained policy "
+        f"{selection.history[-1]['framed_rate']:.0%}: kept {'the parent' if kept else 'the retrained policy'}"
+    )
 
 
 def _parent_network(

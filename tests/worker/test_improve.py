@@ -108,6 +108,11 @@ def test_a_bc_improve_job_learns_from_the_persons_steps_and_the_base_and_records
     assert job.timesteps_done == 2 * (corrections.flagged + corrections.base_steps)
     assert policy.metrics["episodes"] == 3 and "framed_rate" in policy.metrics["overall"]
     assert {"model", "onnx", "contract"} <= set(policy.artifacts)
+    # The parent (a BC policy) was a candidate too: the job kept whichever framed more.
+    selection = policy.metrics["selection"]
+    assert [point["steps"] for point in selection["history"]] == [0, job.timesteps_done]
+    best = max(selection["history"], key=lambda p: (p["framed_rate"], p["success_rate"], p["mean_return"]))
+    assert selection["chosen_steps"] == best["steps"]
 
 
 def test_a_gail_improve_job_continues_the_parents_network_with_its_settings(corrections):
