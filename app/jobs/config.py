@@ -404,8 +404,8 @@ class ImproveConfig:
     method: Annotated[str, _one_of(*IMPROVE_METHODS)] = "bc"
     """"bc": behavioural cloning from scratch on the aggregate (HG-DAgger's own learner);
     "gail": the parent's network (a GAIL or BC policy) as GAIL's generator, trained on
-    for `gail_timesteps` with the aggregate as the expert's data. The default awaits a
-    measurement (docs/training.md)."""
+    for `gail_timesteps` with the aggregate as the expert's data. "bc" is the default by
+    measurement: as many framed shots, far fewer takeovers after (docs/training.md)."""
     seed: Seed = 0
     bc: BCConfig = field(default_factory=BCConfig)
     """The BC learner of method "bc" (its epochs, batch, network)."""

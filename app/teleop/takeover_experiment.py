@@ -358,6 +358,11 @@ def _summary(chains: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def _falls(rates: list[float]) -> bool:
+    """Each round's rate below the round before, or nothing left to fall (0% after 0%)."""
+    return all(b < a or a == b == 0 for a, b in itertools.pairwise(rates))
+
+
 def _chain_goals(chain: dict[str, Any]) -> dict[str, Any]:
     start, corrected = chain["rounds"][0], chain["rounds"][1:]
     rates = [r["intervention_rate"] for r in corrected]
@@ -367,7 +372,7 @@ def _chain_goals(chain: dict[str, Any]) -> dict[str, Any]:
     return {
         "start_below_half": start["framed_rate"] < 0.5,
         "round_reaching_90": reached["round"] if reached else None,
-        "intervention_falls_each_round": all(b < a for a, b in itertools.pairwise(rates)),
+        "intervention_falls_each_round": _falls(rates),
         "human_steps_to_90": reached["human_steps_so_far"] if reached else None,
         "fresh_demos_with_those_steps_framed": same_steps["framed_rate"],
         "fresh_demo_steps_to_90": matched["human_steps"] if matched else None,
@@ -384,7 +389,7 @@ def _goals(chains: list[dict[str, Any]]) -> dict[str, Any]:
         "framed_90_within_3_rounds_every_seed": all(
             g["round_reaching_90"] is not None and g["round_reaching_90"] <= 3 for g in per_seed
         ),
-        "mean_intervention_falls_each_round": all(b < a for a, b in itertools.pairwise(mean_rates)),
+        "mean_intervention_falls_each_round": _falls(mean_rates),
         "intervention_falls_each_round_every_seed": all(g["intervention_falls_each_round"] for g in per_seed),
     }
 
