@@ -51,9 +51,14 @@ def test_an_operator_takes_over_a_running_robot_through_its_safety_layer_and_the
     wait_until(lambda: studio.api("GET", f"/api/runs/{run['id']}")[1]["steps"] > 5)  # with its series: live
 
     with connect(takeover_url(studio, robot_id)) as ws:
-        held_until = time.monotonic() + 1.5
-        while time.monotonic() < held_until:  # the page resends a held pad every 50 ms
+        # Hold until the robot has driven 20 steps for the operator, however long a busy machine
+        # takes; meanwhile resend the held pad every 50 ms, as the page does (pacing, not waiting).
+        deadline = time.monotonic() + 120
+        sends = 0
+        while sends % 10 or operator_steps(studio, run["id"]) < HELD_STEPS:
+            assert time.monotonic() < deadline, "the takeover never drove the robot"
             ws.send(json.dumps(HELD_FORWARD))
+            sends += 1
             time.sleep(0.05)
         # Then silence, the socket still open (a frozen tab): stale after 250 ms, the policy drives.
         wait_until(lambda: takeovers_of(studio, run["id"]))
@@ -63,7 +68,7 @@ def test_an_operator_takes_over_a_running_robot_through_its_safety_layer_and_the
     done = finished_run(studio, run["id"])
 
     [takeover] = done["takeovers"]
-    assert takeover["reason"] == "stale" and takeover["steps"] > 15  # 1.5 s held at 30 Hz, on a busy machine
+    assert takeover["reason"] == "stale" and takeover["steps"] >= HELD_STEPS
     assert done["operator_steps"] == takeover["steps"] and 0 < done["operator_share"] < 1
     assert all(e.get("kind") != "takeover" for e in done["safety_events"])  # listed apart from safety's
     real = done["series"]["real"]
@@ -77,6 +82,14 @@ def test_an_operator_takes_over_a_running_robot_through_its_safety_layer_and_the
     assert throttle[-1] == pytest.approx(0.5, abs=1e-6)
     assert max(command.speed_m_s for command in sent) <= 0.25 + 1e-9
     assert sum(abs(command.speed_m_s - 0.25) < 1e-9 for command in sent) >= 3
+
+
+HELD_STEPS = 20
+
+
+def operator_steps(studio, run_id: int) -> int:
+    """The steps of the run so far that the operator drove (its live series)."""
+    return studio.api("GET", f"/api/runs/{run_id}")[1]["series"]["real"]["driver"].count("operator")
 
 
 def takeovers_of(studio, run_id: int) -> list[dict]:
