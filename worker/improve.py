@@ -158,11 +158,11 @@ def _keep_the_parent_if_better(
 ) -> None:
     """BC from scratch is not sure to beat the policy it corrects: on a few thousand
     transitions one seed can settle a hair short of the shot's size and time out every
-    episode (docs/results.md, "Learning from corrections"). So the parent is the first
-    candidate, as it is for a GAIL fine-tune: both are scored on the selection episodes
-    (never the evaluation's) and the job keeps the better, saying so in
-    `metrics["selection"]`. Only a parent of the same network (a BC or GAIL policy of
-    BC's shape) can stand in; any other is left out of the choice."""
+    episode (docs/results.md, "Learning from corrections"). So the parent is a candidate,
+    as it is for a GAIL fine-tune: both are scored on the selection episodes (never the
+    evaluation's) and the job keeps the better, saying so in `metrics["selection"]`. The
+    parent must frame (or complete) more to be kept: a tie goes to the retrained policy.
+    Only a parent of the same network (a BC or GAIL policy of BC's shape) can stand in."""
     from worker.algorithms.selection import BestPolicySelection
 
     if train.selection.every is None or parent.algo not in ("bc", "gail"):
@@ -173,14 +173,18 @@ def _keep_the_parent_if_better(
         ctx.log(f"policy {parent.id}'s network differs in shape from BC's: not a candidate")
         return
     ctx.phase(JobPhaseName.choosing)
-    selection = BestPolicySelection(train)
-    before = selection.consider(0, candidate)
+    # Framed, then completed: no return tiebreak. The guard is against a retrained policy
+    # that frames less; one that frames as much has learned from the corrections, so it
+    # is kept (the retrained policy is considered first, and a tie keeps the first).
+    selection = BestPolicySelection(train, keys=("framed_rate", "success_rate"))
     trained_steps = train.bc.n_epochs * (data.corrected_steps + data.base_steps)
-    learner.selection_summary = selection.finish(trained_steps, learner.policy)
-    kept = learner.selection_summary is not None and learner.selection_summary["chosen_steps"] == 0
+    retrained = selection.consider(trained_steps, learner.policy)
+    before = selection.consider(0, candidate)
+    learner.selection_summary = selection.conclude(trained_steps, learner.policy)
+    kept = learner.selection_summary["chosen_steps"] == 0
     ctx.log(
         f"selection: the parent framed {before['framed_rate']:.0%}, the retrained policy "
-        f"{selection.history[-1]['framed_rate']:.0%}: kept {'the parent' if kept else 'the retrained policy'}"
+        f"{retrained['framed_rate']:.0%}: kept {'the parent' if kept else 'the retrained policy'}"
     )
 
 

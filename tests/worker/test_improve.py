@@ -110,9 +110,10 @@ def test_a_bc_improve_job_learns_from_the_persons_steps_and_the_base_and_records
     assert {"model", "onnx", "contract"} <= set(policy.artifacts)
     # The parent (a BC policy) was a candidate too: the job kept whichever framed more.
     selection = policy.metrics["selection"]
-    assert [point["steps"] for point in selection["history"]] == [0, job.timesteps_done]
-    best = max(selection["history"], key=lambda p: (p["framed_rate"], p["success_rate"], p["mean_return"]))
-    assert selection["chosen_steps"] == best["steps"]
+    retrained, parent = selection["history"]
+    assert (retrained["steps"], parent["steps"]) == (job.timesteps_done, 0)
+    score = lambda p: (p["framed_rate"], p["success_rate"])  # noqa: E731  (no return tiebreak)
+    assert selection["chosen_steps"] == (0 if score(parent) > score(retrained) else job.timesteps_done)
 
 
 def test_a_gail_improve_job_continues_the_parents_network_with_its_settings(corrections):

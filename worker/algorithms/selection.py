@@ -24,10 +24,6 @@ BEST_POLICY_FILE = "best_policy.pt"
 SCORE_KEYS = ("framed_rate", "success_rate", "mean_return")
 
 
-def _score(point: dict[str, float]) -> tuple[float, ...]:
-    return tuple(point[key] for key in SCORE_KEYS)
-
-
 class BestPolicySelection:
     """Scores a learner's policy on the selection episodes and keeps the best weights.
 
@@ -36,8 +32,11 @@ class BestPolicySelection:
     across a checkpoint, so that a resumed job still knows the best policy before it.
     """
 
-    def __init__(self, config: TrainConfig) -> None:
+    def __init__(self, config: TrainConfig, keys: tuple[str, ...] = SCORE_KEYS) -> None:
+        """`keys`: what makes a policy better, in order (the first that differs decides; a
+        policy that ties on all of them does not replace the one considered before it)."""
         self.config = config
+        self.keys = keys
         settings = config.selection
         self.every = settings.every
         per_start = settings.episodes // 5  # the evaluation's mix: 3/5 canonical starts
@@ -62,10 +61,13 @@ class BestPolicySelection:
         metrics = evaluate(lambda: sb3_policy_callable(policy), self.config.task, self.episodes)
         point = {"steps": float(steps), **headline(metrics["overall"])}
         self.history.append(point)
-        if self.best is None or _score(point) > _score(self.best):
+        if self.best is None or self._score(point) > self._score(self.best):
             self.best = point
             self.best_weights = {name: value.detach().clone() for name, value in policy.state_dict().items()}
         return point
+
+    def _score(self, point: dict[str, float]) -> tuple[float, ...]:
+        return tuple(point[key] for key in self.keys)
 
     def finish(self, steps: int, policy: BasePolicy) -> dict[str, Any] | None:
         """The run's end: the last policy is considered too, then the best is put into
@@ -74,6 +76,11 @@ class BestPolicySelection:
             return None
         if not self.history or self.history[-1]["steps"] != steps:
             self.consider(steps, policy)
+        return self.conclude(steps, policy)
+
+    def conclude(self, steps: int, policy: BasePolicy) -> dict[str, Any]:
+        """Put the best of the policies considered so far into `policy` (the one training
+        ended with, at `steps`); what goes into the job's metrics."""
         assert self.best is not None and self.best_weights is not None
         summary: dict[str, Any] = {
             "every": self.every,
