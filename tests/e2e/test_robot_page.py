@@ -242,16 +242,22 @@ def test_register_deploy_run_and_estop_a_robot(page, studio_up, agent_of):
     screenshot(page, "robot-campaign")
 
 
+def register_on_the_page(page, studio, name: str) -> tuple[int, str]:
+    """Register a twin robot from the Robot page: its id and the token the page shows once."""
+    page.goto(f"{studio.url}/#/robot")
+    page.get_by_test_id("robot-name").fill(name)
+    page.get_by_test_id("robot-backend").select_option("twin")
+    page.get_by_test_id("robot-register").click()
+    token = page.get_by_test_id("robot-token").inner_text().strip()
+    robot_id = next(r["id"] for r in api(studio, "/api/robots")["items"] if r["name"] == name)
+    return robot_id, token
+
+
 def test_a_run_the_watchdog_stops_says_why_and_what_to_do(page, studio_up, agent_of):
     from playwright.sync_api import expect
 
     policy_id = register_policy(studio_up.data_dir)
-    page.goto(f"{studio_up.url}/#/robot")
-    page.get_by_test_id("robot-name").fill("e2e-busy")
-    page.get_by_test_id("robot-backend").select_option("twin")
-    page.get_by_test_id("robot-register").click()
-    token = page.get_by_test_id("robot-token").inner_text().strip()
-    robot_id = next(r["id"] for r in api(studio_up, "/api/robots")["items"] if r["name"] == "e2e-busy")
+    robot_id, token = register_on_the_page(page, studio_up, "e2e-busy")
     # A deadline (10 ms) shorter than one control period (33 ms): the loop, pacing itself to
     # 30 Hz, always misses it, as a loop on a machine too busy to keep time would.
     agent_of(studio_up, token, "e2e-busy", deadline_ms=10)
@@ -284,12 +290,7 @@ def test_an_operator_takes_over_a_running_robot_with_the_gamepad(page, studio_up
     from playwright.sync_api import expect
 
     policy_id = register_policy(studio_up.data_dir)
-    page.goto(f"{studio_up.url}/#/robot")
-    page.get_by_test_id("robot-name").fill("e2e-takeover")
-    page.get_by_test_id("robot-backend").select_option("twin")
-    page.get_by_test_id("robot-register").click()
-    token = page.get_by_test_id("robot-token").inner_text().strip()
-    robot_id = next(r["id"] for r in api(studio_up, "/api/robots")["items"] if r["name"] == "e2e-takeover")
+    robot_id, token = register_on_the_page(page, studio_up, "e2e-takeover")
     agent_of(studio_up, token, "e2e-takeover")
     row = page.locator(f'[data-testid="robot-row"][data-robot-id="{robot_id}"]')
     expect(row.get_by_test_id("robot-online")).to_have_attribute("data-online", "true")
