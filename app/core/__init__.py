@@ -1,3 +1,4 @@
 """Settings, the database and file storage: what every part of the studio shares.
-Imports nothing of ours but `app.teleop.mapping` (the stick mapping setting).
+The bottom of the studio: imports nothing of ours outside `app.core` (the stick mapping
+setting's type is here too, `app.core.stick_mapping`).
 """

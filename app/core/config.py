@@ -25,8 +25,8 @@ from typing import Literal
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.core.stick_mapping import StickMapping
 from app.core.storage_names import parse_storage_url
-from app.teleop.mapping import StickMapping
 
 DEFAULT_SECRET_KEY = "change-this-secret"
 """The secret shipped before the studio made its own; refused beyond loopback."""

@@ -15,13 +15,12 @@ Each axis passes a deadzone (values within it read 0, the rest is rescaled so th
 response starts from 0 at its edge), then the action's change per control step is
 limited (`max_change_per_step`), which keeps demos smooth the way a real robot's
 motor controller would. Change any of it with `DOLLY_TELEOP_MAPPING` (JSON of
-`StickMapping`'s fields).
+`StickMapping`'s fields: the setting's type is `app.core.stick_mapping`'s, re-exported here).
 """
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
-
+from app.core.stick_mapping import AxisBinding, StickMapping
 from robot.agent.takeover import rate_limited
 from robot.spaces import ACTION_FIELDS
 
@@ -35,34 +34,8 @@ __all__ = [
     "target_action",
 ]
 """`rate_limited` is the robot agent's own (a takeover on the robot ramps exactly as the same
-stick ramps in capture), re-exported here with the rest of the mapping."""
-
-
-class AxisBinding(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    axis: int = Field(ge=0, lt=16)
-    invert: bool = False
-
-
-class StickMapping(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    throttle: AxisBinding = AxisBinding(axis=1, invert=True)
-    steering: AxisBinding = AxisBinding(axis=0, invert=True)
-    pan: AxisBinding = AxisBinding(axis=2, invert=True)
-    tilt: AxisBinding = AxisBinding(axis=3, invert=True)
-    deadman_buttons: tuple[int, ...] = (4, 5)
-    """Any of these held (value above 0.5) lets the robot move; empty: no dead-man."""
-    deadzone: float = Field(default=0.12, ge=0.0, lt=1.0)
-    max_change_per_step: float = Field(default=0.08, gt=0.0, le=2.0)
-    """Largest change of an action value per control step: 0 to full in 12 steps (0.4 s)."""
-    stale_input_s: float = Field(default=0.25, gt=0.0)
-    """Input older than this stops the robot."""
-
-    def binding(self, field: str) -> AxisBinding:
-        binding: AxisBinding = getattr(self, field)
-        return binding
+stick ramps in capture), and `AxisBinding` and `StickMapping` the settings' own
+(`app.core.stick_mapping`): re-exported here with the rest of the mapping."""
 
 
 def apply_deadzone(value: float, deadzone: float) -> float:
