@@ -299,7 +299,7 @@ def _run_experiment_paper(args: argparse.Namespace) -> int:
 
 
 def _run_experiment_report(args: argparse.Namespace) -> int:
-    from worker.experiments import rewrite_report
+    from worker.experiment_report import rewrite_report
 
     try:
         print(f"wrote {rewrite_report(args.results, args.out)}")
