@@ -324,7 +324,7 @@ def _run_demos_import(args: argparse.Namespace) -> int:
 
 
 def _run_bench_library(args: argparse.Namespace) -> int:
-    from app.library.bench import bench_library, format_library_report
+    from app.api.bench import bench_library, format_library_report
 
     report = bench_library(demos=args.demos, queries=args.queries, saves=args.saves, database_url=args.database_url)
     print(format_library_report(report) if args.table else json.dumps(report, indent=2))

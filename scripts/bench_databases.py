@@ -18,7 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from app.library.bench import bench_library, format_library_report
+from app.api.bench import bench_library, format_library_report
 from tests.postgres import PostgresServer
 
 

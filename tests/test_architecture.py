@@ -6,9 +6,18 @@ itself round a cycle.
   never trains.
 - `worker` imports `robot` and the studio's data layer only (`app.core`, `app.library`,
   `app.jobs`, `app.models`, `app.studio`), never the server's routes, hub, teleop or viewer.
+- Inside `app`, imports never climb back up its layers (`APP_LAYERS`): `app.core` at the
+  bottom imports nothing else of `app`; `app.models` imports the core at most; then
+  `app.library`, `app.studio` (the object that holds the library's services) and
+  `app.jobs` (whose submission reads the studio); the server's rooms (`app.api`,
+  `app.robots`, `app.teleop`, `app.viewer`, `app.security`, `app.experiments`, `app.cli`,
+  `app.launcher`) stand on top, and the data layer never imports them. Every module of
+  `app` has a layer, so a new room is placed on purpose.
 - `dolly`, the command that assembles the parts' commands, is imported by nothing.
 - No cycles between modules. Every import counts: at the top, inside a function (the lazy
   imports that keep `dolly --help` fast) and under `TYPE_CHECKING`.
+- No Python file in `app`, `robot` or `worker` (Alembic's migrations aside) is over
+  `MAX_LINES` lines: past that a file holds more than one concept, and is split by concept.
 
 `make lint` runs this file too.
 """
@@ -24,6 +33,26 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("robot", "worker", "app", "dolly")
 DATA_LAYER = ("app.core", "app.library", "app.jobs", "app.models", "app.studio")
+SERVER_ROOMS = (
+    "app.api",
+    "app.robots",
+    "app.teleop",
+    "app.viewer",
+    "app.security",
+    "app.experiments",
+    "app.cli",
+    "app.launcher",
+)
+APP_LAYERS: tuple[tuple[str, ...], ...] = (
+    ("app.core",),
+    ("app.models",),
+    ("app.library",),
+    ("app.studio",),
+    ("app.jobs",),
+    SERVER_ROOMS,
+)
+"""`app`'s layers, bottom first: a module imports its own layer and those below it only."""
+MAX_LINES = 500
 
 
 def modules() -> dict[str, Path]:
@@ -73,6 +102,24 @@ def _in(module: str, prefixes: tuple[str, ...]) -> bool:
     return any(module == p or module.startswith(p + ".") for p in prefixes)
 
 
+def app_layer(module: str) -> int | None:
+    """The index in `APP_LAYERS` of a module of `app` (None for `app` itself, or an unplaced one)."""
+    return next((i for i, layer in enumerate(APP_LAYERS) if _in(module, layer)), None)
+
+
+def climbs(importer: str, imported: str) -> str | None:
+    """Why `importer`, in `app`, may not import `imported`, in `app` above it, or None."""
+    below, above = app_layer(importer), app_layer(imported)
+    if below is None or above is None or above <= below:
+        return None
+    if below == 0:
+        return "app.core imports nothing else of app"
+    if above == len(APP_LAYERS) - 1:
+        return f"the studio's data layer never imports the server's rooms ({', '.join(SERVER_ROOMS)})"
+    layers = " < ".join("/".join(layer) for layer in APP_LAYERS[:-1])
+    return f"imports inside the data layer run down only ({layers})"
+
+
 def forbidden(importer: str, imported: str) -> str | None:
     """Why `importer` may not import `imported`, or None."""
     source, target = importer.split(".")[0], imported.split(".")[0]
@@ -84,6 +131,8 @@ def forbidden(importer: str, imported: str) -> str | None:
         return "the studio never imports the worker"
     if source == "worker" and target == "app" and imported != "app" and not _in(imported, DATA_LAYER):
         return f"the worker imports the studio's data layer only ({', '.join(DATA_LAYER)})"
+    if source == "app" and target == "app":
+        return climbs(importer, imported)
     return None
 
 
@@ -95,6 +144,25 @@ def test_imports_run_one_way():
         if (why := forbidden(a, b))
     ]
     assert not broken, "\n".join(broken)
+
+
+def test_every_module_of_the_studio_has_a_layer():
+    unplaced = sorted(m for m in MODULES if m.startswith("app.") and app_layer(m) is None)
+    assert not unplaced, f"add these to a layer of APP_LAYERS: {', '.join(unplaced)}"
+
+
+def test_the_data_layer_is_the_layers_below_the_server():
+    assert {m for layer in APP_LAYERS[:-1] for m in layer} == set(DATA_LAYER)
+
+
+def test_no_file_is_over_the_line_limit():
+    lengths = {
+        path.relative_to(ROOT): len(path.read_text().splitlines())
+        for module, path in MODULES.items()
+        if module.split(".")[0] in ("app", "robot", "worker")
+    }
+    too_long = [f"{path}: {lines} lines" for path, lines in sorted(lengths.items()) if lines > MAX_LINES]
+    assert not too_long, f"over {MAX_LINES} lines (split by concept):\n" + "\n".join(too_long)
 
 
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -155,3 +223,16 @@ def test_the_rules_refuse_what_the_layout_forbids():
     assert forbidden("app.cli", "dolly.cli")
     assert forbidden("worker.runner", "app.studio") is None
     assert forbidden("dolly.cli", "worker.cli") is None
+
+
+def test_the_studio_s_layers_refuse_an_import_that_climbs():
+    assert forbidden("app.core.config", "app.teleop.mapping") == "app.core imports nothing else of app"
+    assert forbidden("app.core.db", "app.models")
+    assert forbidden("app.models", "app.library.demos")
+    assert forbidden("app.library.bench", "app.studio")
+    assert "server's rooms" in (forbidden("app.jobs.submit", "app.experiments.takeover") or "")
+    assert "server's rooms" in (forbidden("app.studio", "app.viewer.server") or "")
+    assert forbidden("app.jobs.submit", "app.studio") is None
+    assert forbidden("app.library.demos", "app.core.storage") is None
+    assert forbidden("app.api.routes.jobs", "app.jobs.submit") is None
+    assert forbidden("app.teleop.session", "app.robots.hub") is None  # rooms beside each other

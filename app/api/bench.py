@@ -7,7 +7,8 @@ and tags as the studio writes them, without files: queries never read files), th
 - a tag update (`PATCH /api/demos/{id}`): p50/p95;
 - saving a 1,500-step demonstration (file, fsync, quality, outlier refresh): p50/p95;
 
-each next to `GET /api/health` measured in the same run as the baseline.
+each next to `GET /api/health` measured in the same run as the baseline. It stands with the
+API (not the library) because it measures the server over the library.
 """
 
 from __future__ import annotations
