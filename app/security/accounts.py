@@ -25,6 +25,7 @@ from app.models import utc_now
 from app.security import passwords
 from app.security.models import NAME_MAX_LENGTH, ApiToken, SignInLink, User, UserSession
 from app.security.principal import Principal, Role, Via
+from app.security.sign_in_limits import SignInLimiter
 from app.security.signing import sign, unsign
 
 SECRET_BYTES = 32
@@ -89,9 +90,12 @@ class NewToken:
 
 
 class AccountStore:
-    def __init__(self, db: Database, secret_key: str) -> None:
+    def __init__(self, db: Database, secret_key: str, sign_in_limits: SignInLimiter | None = None) -> None:
         self.db = db
         self.secret_key = secret_key
+        self.sign_in_limits = sign_in_limits or SignInLimiter()
+        """Failed password checks per name and client address (app.security.sign_in_limits):
+        `sign_in` and `change_password` go through it; `verify` alone does not."""
 
     # -- users -----------------------------------------------------------------------------
     def create_user(self, name: str, password: str, role: Role | str) -> User:
@@ -196,17 +200,34 @@ class AccountStore:
             raise SignInError("wrong name or password")
         return user
 
-    def sign_in(self, name: str, password: str) -> tuple[str, Principal]:
-        """A new session cookie value for a user's right password."""
-        user = self.verify(name, password)
+    def verify_limited(self, name: str, password: str, address: str) -> User:
+        """`verify`, from a client `address`, held back after failures: SignInThrottledError
+        (before any password is checked) while a delay runs."""
+        name = name.strip()
+        attempt = self.sign_in_limits.attempt(name, address)
+        try:
+            user = self.verify(name, password)
+        except SignInError:
+            raise  # counted: that is what the limiter is for
+        except BaseException:
+            self.sign_in_limits.take_back(attempt)
+            raise
+        self.sign_in_limits.succeeded(attempt)
+        return user
+
+    def sign_in(self, name: str, password: str, address: str) -> tuple[str, Principal]:
+        """A new session cookie value for a user's right password, sent from `address`
+        (SignInThrottledError after too many failures)."""
+        user = self.verify_limited(name, password, address)
         assert user.id is not None
         return self._new_session(user.id), self._principal_of(user, "session")
 
-    def change_password(self, user_id: int, current: str, new: str) -> str:
-        """Set a user's own password (their current one given): every session of theirs
-        ends, and a new one is returned for the browser that asked."""
+    def change_password(self, user_id: int, current: str, new: str, address: str) -> str:
+        """Set a user's own password (their current one given, from `address`: as limited
+        as signing in, or a stolen session could guess it): every session of theirs ends,
+        and a new one is returned for the browser that asked."""
         user = self.get_user(user_id)
-        self.verify(user.name, current)
+        self.verify_limited(user.name, current, address)
         self.update_user(user_id, password=new)
         return self._new_session(user_id)
 

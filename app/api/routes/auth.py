@@ -1,5 +1,9 @@
 """/api/auth: who am I, sign in with a password or a one-time link, sign out.
 
+Failed password checks slow the next ones down, per name and per client address (429 with
+Retry-After; app.security.sign_in_limits). The address is the connection's, or the one a
+proxy in FORWARDED_ALLOW_IPS forwarded (uvicorn's rule; docs/deploy.md, "Security").
+
 A signed-in browser holds the `dolly_session` cookie: HttpOnly (no script reads it),
 SameSite=Strict (no other site's page sends it), signed with the studio's secret, and
 Secure when DOLLY_SECURE_COOKIES is set or the request came over HTTPS. The request
@@ -9,7 +13,7 @@ guard (app.security.guard) reads it on every request.
 from __future__ import annotations
 
 import asyncio
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request, Response, status
 from fastapi.responses import RedirectResponse
@@ -21,6 +25,7 @@ from app.security.guard import SESSION_COOKIE
 from app.security.models import NAME_MAX_LENGTH
 from app.security.passwords import MAX_LENGTH as PASSWORD_MAX_LENGTH
 from app.security.principal import Principal, Role
+from app.security.sign_in_limits import SignInThrottledError
 
 router = APIRouter(prefix="/auth", tags=["auth"])
 
@@ -62,6 +67,24 @@ def _principal(request: Request) -> Principal | None:
     return principal if isinstance(principal, Principal) else None
 
 
+def _client_address(request: Request) -> str:
+    # No client only under an ASGI server that does not say (not uvicorn): one shared count.
+    return request.client.host if request.client is not None else "unknown"
+
+
+def _too_many(throttled: SignInThrottledError) -> HTTPException:
+    return HTTPException(
+        status.HTTP_429_TOO_MANY_REQUESTS, throttled.detail, headers={"Retry-After": str(throttled.retry_after_s)}
+    )
+
+
+THROTTLED_RESPONSE: dict[str, Any] = {
+    "description": "too many failed password checks from this address or for this name: wait the "
+    "Retry-After header's seconds (no password is checked meanwhile)",
+    "headers": {"Retry-After": {"description": "seconds to wait", "schema": {"type": "integer"}}},
+}
+
+
 def _set_session_cookie(request: Request, response: Response, cookie: str) -> None:
     settings = request.app.state.studio.settings
     response.set_cookie(
@@ -81,13 +104,21 @@ def me(request: Request) -> Me:
     return _me(request, _principal(request))
 
 
-@router.post("/login", response_model=Me, responses={401: {"description": "wrong name or password"}})
+@router.post(
+    "/login",
+    response_model=Me,
+    responses={401: {"description": "wrong name or password"}, 429: THROTTLED_RESPONSE},
+)
 async def login(studio: StudioDep, request: Request, response: Response, body: SignIn) -> Me:
     """Sign in with a name and password: sets the session cookie."""
     try:
-        cookie, principal = await asyncio.to_thread(studio.accounts.sign_in, body.name, body.password)
+        cookie, principal = await asyncio.to_thread(
+            studio.accounts.sign_in, body.name, body.password, _client_address(request)
+        )
     except SignInError as error:
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, str(error)) from None
+    except SignInThrottledError as throttled:
+        raise _too_many(throttled) from None
     _set_session_cookie(request, response, cookie)
     return _me(request, principal)
 
@@ -118,7 +149,15 @@ async def sign_in_with_link(
     return response
 
 
-@router.post("/password", status_code=status.HTTP_204_NO_CONTENT, responses={401: {"description": "wrong password"}})
+@router.post(
+    "/password",
+    status_code=status.HTTP_204_NO_CONTENT,
+    responses={
+        401: {"description": "wrong password"},
+        409: {"description": "this principal has no password (an API token, the local user)"},
+        429: THROTTLED_RESPONSE,
+    },
+)
 async def change_password(
     studio: StudioDep, principal: PrincipalDep, request: Request, body: PasswordChange
 ) -> Response:
@@ -127,10 +166,16 @@ async def change_password(
         raise HTTPException(status.HTTP_409_CONFLICT, f"{principal.name} has no password to change")
     try:
         cookie = await asyncio.to_thread(
-            studio.accounts.change_password, principal.user_id, body.current_password, body.new_password
+            studio.accounts.change_password,
+            principal.user_id,
+            body.current_password,
+            body.new_password,
+            _client_address(request),
         )
     except SignInError:
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "the current password is wrong") from None
+    except SignInThrottledError as throttled:
+        raise _too_many(throttled) from None
     except AccountError as error:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(error)) from None
     response = Response(status_code=status.HTTP_204_NO_CONTENT)
