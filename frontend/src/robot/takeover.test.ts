@@ -142,4 +142,19 @@ describe("RobotTakeover", () => {
     expect(socket.closed).toBe(true);
     expect(takeover.getState().connection).toBe("off");
   });
+  it("drives with capture's keys: W held takes over at once, its release hands back, and nothing is heard once the run ends", () => {
+    const socket = new FakeSocket();
+    const takeover = new RobotTakeover(1, { url: "ws://studio/ws/robots/1/takeover", createSocket: () => socket, readPad: () => null, now: () => 0 });
+    takeover.setActive(true);
+    socket.open();
+    const key = (type: string, code: string) => window.dispatchEvent(Object.assign(new Event(type, { cancelable: true }), { code, key: "" }));
+    key("keydown", "KeyW");
+    expect(socket.sent.map((m) => [m.source, ...m.axes])).toEqual([["keyboard", 0, -1, 0, 0]]); // within the key's event
+    expect(takeover.getState()).toMatchObject({ holding: true, source: "keyboard" });
+    key("keyup", "KeyW");
+    expect(socket.sent.map((m) => m.axes)).toEqual([[0, -1, 0, 0], [0, 0, 0, 0]]); // the hand-back
+    takeover.setActive(false);
+    key("keydown", "KeyW");
+    expect(socket.sent).toHaveLength(2);
+  });
 });

@@ -7,7 +7,7 @@
 import { auth } from "../auth/session";
 import { INITIAL_TRACKING, decideInput, sameInput } from "../teleop/controller";
 import { deadmanHeld, readGamepad, type PadState } from "../teleop/gamepad";
-import { type DriveKey, driveKeyOf, isEditableTarget, keysToAxes } from "../teleop/keyboard";
+import { HeldDriveKeys } from "../teleop/keyboard";
 import { type InputState, encodeInput } from "../teleop/protocol";
 import { type WebSocketLike, backoffDelay, describeClose } from "../teleop/socket";
 import type { Driver } from "./liveMessages";
@@ -106,7 +106,7 @@ export class RobotTakeover {
   private pollTimer: ReturnType<typeof setInterval> | null = null;
   private sent: SendState = NOT_SENT;
   private releasedAt = -Infinity;
-  private readonly held = new Set<DriveKey>();
+  private readonly keys = new HeldDriveKeys({ onChange: () => this.poll() });
   private readonly now: () => number;
 
   constructor(
@@ -133,20 +133,13 @@ export class RobotTakeover {
       this.attempt = 0;
       this.connect();
       this.pollTimer = setInterval(() => this.poll(), POLL_MS);
-      window.addEventListener("keydown", this.onKeyDown);
-      window.addEventListener("keyup", this.onKeyUp);
-      window.addEventListener("blur", this.releaseKeys);
-      document.addEventListener("visibilitychange", this.releaseKeys);
+      this.keys.attach();
       return;
     }
     if (this.pollTimer !== null) clearInterval(this.pollTimer);
     if (this.retryTimer !== null) clearTimeout(this.retryTimer);
     this.pollTimer = this.retryTimer = null;
-    window.removeEventListener("keydown", this.onKeyDown);
-    window.removeEventListener("keyup", this.onKeyUp);
-    window.removeEventListener("blur", this.releaseKeys);
-    document.removeEventListener("visibilitychange", this.releaseKeys);
-    this.held.clear();
+    this.keys.detach();
     this.closeSocket();
     this.sent = NOT_SENT;
     this.releasedAt = -Infinity;
@@ -161,7 +154,7 @@ export class RobotTakeover {
   poll(): void {
     if (!this.active) return;
     const now = this.now();
-    const input = takeoverInput((this.options.readPad ?? readGamepad)(), keysToAxes(this.held));
+    const input = takeoverInput((this.options.readPad ?? readGamepad)(), this.keys.axes());
     const holding = inputHeld(input);
     const socket = this.socket;
     if (socket && socket.readyState === OPEN && shouldSend(this.sent, input, now)) {
@@ -255,26 +248,6 @@ export class RobotTakeover {
       socket.close(1000, "run over");
     }
   }
-
-  private readonly onKeyDown = (event: KeyboardEvent): void => {
-    if (event.ctrlKey || event.metaKey || event.altKey || isEditableTarget(event.target)) return;
-    const key = driveKeyOf(event);
-    if (!key) return;
-    event.preventDefault(); // arrows would scroll the page
-    this.held.add(key);
-    this.poll(); // react within this event, not on the next tick
-  };
-
-  private readonly onKeyUp = (event: KeyboardEvent): void => {
-    const key = driveKeyOf(event);
-    if (key && this.held.delete(key)) this.poll();
-  };
-
-  private readonly releaseKeys = (): void => {
-    if (this.held.size === 0) return;
-    this.held.clear();
-    this.poll();
-  };
 }
 
 function detach(socket: WebSocketLike): void {

@@ -3,7 +3,7 @@
 // the pad or keyboard into `input` messages, and the latest state for the pages.
 import { type PadState, readGamepad } from "./gamepad";
 import { INITIAL_TRACKING, type PadTracking, decideInput, sameInput, trackPad } from "./controller";
-import { type DriveKey, driveKeyOf, isEditableTarget, keysToAxes } from "./keyboard";
+import { HeldDriveKeys } from "./keyboard";
 import {
   type ClientMessage,
   type ErrorMessage,
@@ -118,7 +118,8 @@ export class TeleopClient {
   private readonly listeners = new Set<Listener>();
   private readonly frameListeners = new Set<FrameListener>();
   private readonly socket: TeleopSocket;
-  private readonly held = new Set<DriveKey>();
+  /** Keys drive only while the Capture page is shown (setKeyboardActive). */
+  private readonly keys = new HeldDriveKeys({ onChange: () => this.poll(), accepts: () => this.keyboardActive });
   private tracking: PadTracking = INITIAL_TRACKING;
   private lastSent: InputState | null = null;
   private lastSentAt = 0;
@@ -173,12 +174,7 @@ export class TeleopClient {
     this.socket.start();
     this.timers.push(setInterval(() => this.poll(), INPUT_PERIOD_MS));
     this.timers.push(setInterval(() => this.socket.send({ type: "ping", t: performance.now() }), PING_PERIOD_MS));
-    window.addEventListener("keydown", this.onKeyDown);
-    window.addEventListener("keyup", this.onKeyUp);
-    // A key released while the window is unfocused never sends keyup: without this a
-    // held W would drive on forever after an alt-tab.
-    window.addEventListener("blur", this.releaseKeys);
-    document.addEventListener("visibilitychange", this.releaseKeys);
+    this.keys.attach();
   }
 
   retryNow(): void {
@@ -191,11 +187,7 @@ export class TeleopClient {
     this.started = false;
     this.timers.forEach((timer) => clearInterval(timer));
     this.timers = [];
-    window.removeEventListener("keydown", this.onKeyDown);
-    window.removeEventListener("keyup", this.onKeyUp);
-    window.removeEventListener("blur", this.releaseKeys);
-    document.removeEventListener("visibilitychange", this.releaseKeys);
-    this.held.clear();
+    this.keys.detach();
     this.socket.stop();
     this.lastSent = null;
     this.update({ connection: { kind: "connecting", attempt: 0, retrying: null }, hello: null, telemetry: null, pending: null });
@@ -204,7 +196,7 @@ export class TeleopClient {
   /** Keys drive the robot only while the Capture page is shown. */
   setKeyboardActive(active: boolean): void {
     this.keyboardActive = active;
-    if (!active) this.releaseKeys();
+    if (!active) this.keys.release();
   }
 
   send(message: ClientMessage): boolean {
@@ -285,7 +277,7 @@ export class TeleopClient {
     const pad = readGamepad();
     const recording = this.state.telemetry?.recording.state;
     this.tracking = trackPad(this.tracking, pad, recording);
-    const keyAxes = keysToAxes(this.held);
+    const keyAxes = this.keys.axes();
     const input = decideInput(pad, keyAxes, this.tracking);
     const now = performance.now();
     if (this.socket.connected && (!sameInput(this.lastSent, input) || now - this.lastSentAt >= KEEPALIVE_MS)) {
@@ -296,7 +288,7 @@ export class TeleopClient {
     }
     // Re-render only when something shown changed, and a moving stick at most ~30
     // times a second; connecting, losing or switching a pad shows at once.
-    const keysHeld = this.held.size > 0;
+    const keysHeld = this.keys.anyHeld;
     const prev = this.state;
     const urgent = prev.padLost !== this.tracking.lost || prev.keysHeld !== keysHeld || prev.pad?.id !== pad?.id;
     const changed = urgent || !sameInput(prev.input, input) || (pad !== null && prev.pad !== null && !sameInput(asInput(prev.pad), asInput(pad)));
@@ -305,27 +297,6 @@ export class TeleopClient {
       this.update({ pad, padLost: this.tracking.lost, input, keysHeld });
     }
   }
-
-  private readonly onKeyDown = (event: KeyboardEvent): void => {
-    if (!this.keyboardActive || event.ctrlKey || event.metaKey || event.altKey) return;
-    if (isEditableTarget(event.target)) return;
-    const key = driveKeyOf(event);
-    if (!key) return;
-    event.preventDefault(); // arrows would scroll the page
-    this.held.add(key);
-    this.poll(); // react within this event, not on the next tick
-  };
-
-  private readonly onKeyUp = (event: KeyboardEvent): void => {
-    const key = driveKeyOf(event);
-    if (key && this.held.delete(key)) this.poll();
-  };
-
-  private readonly releaseKeys = (): void => {
-    if (this.held.size === 0) return;
-    this.held.clear();
-    this.poll();
-  };
 }
 
 function asInput(pad: PadState): InputState {

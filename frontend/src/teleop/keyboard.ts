@@ -1,5 +1,7 @@
 // Keyboard fallback: held keys → Gamepad-API-style axes, so the server maps them
-// exactly like a pad (docs/protocol.md). Pure: the caller tracks which keys are held.
+// exactly like a pad (docs/protocol.md). The bindings are pure functions; `HeldDriveKeys`
+// tracks which keys are held on the page, for capture (./client.ts) and for taking over a
+// running robot (../robot/takeover.ts) alike: one set of rules for every page that drives.
 
 /** Physical key codes (KeyboardEvent.code), so WASD stays put on AZERTY and others. */
 export type DriveKey = "KeyW" | "KeyS" | "KeyA" | "KeyD" | "ArrowLeft" | "ArrowRight" | "ArrowUp" | "ArrowDown";
@@ -74,4 +76,86 @@ export function isEditableTarget(target: EventTarget | null): boolean {
     return !["checkbox", "radio", "button", "submit", "reset", "range"].includes(type);
   }
   return false;
+}
+
+/** Where key events come from: `window` and `document` in the browser, stand-ins in tests. */
+export interface KeyEventSources {
+  window: Pick<EventTarget, "addEventListener" | "removeEventListener">;
+  document: Pick<EventTarget, "addEventListener" | "removeEventListener">;
+}
+
+export interface HeldDriveKeysOptions {
+  /** Called whenever the held keys change, within the key's own event (so the robot reacts at once). */
+  onChange: () => void;
+  /** Whether a key pressed now may drive (capture: only while its page is shown); always by default. */
+  accepts?: () => boolean;
+  sources?: () => KeyEventSources;
+}
+
+/**
+ * The drive keys held on the page. A key pressed with Ctrl, Cmd or Alt (a shortcut), or
+ * typed into a form field, never drives; a drive key's default is prevented (arrows would
+ * scroll the page). Every key counts as released when the window loses focus or the tab
+ * is hidden: a key let go meanwhile never sends keyup, and a held W must not drive on
+ * forever after an alt-tab.
+ */
+export class HeldDriveKeys {
+  private readonly held = new Set<DriveKey>();
+  private listening: KeyEventSources | null = null;
+
+  constructor(private readonly options: HeldDriveKeysOptions) {}
+
+  /** Start listening (idempotent). */
+  attach(): void {
+    if (this.listening) return;
+    const sources = (this.options.sources ?? (() => ({ window, document })))();
+    sources.window.addEventListener("keydown", this.onKeyDown as EventListener);
+    sources.window.addEventListener("keyup", this.onKeyUp as EventListener);
+    sources.window.addEventListener("blur", this.release);
+    sources.document.addEventListener("visibilitychange", this.release);
+    this.listening = sources;
+  }
+
+  /** Stop listening and forget the held keys, without a change call (the caller is stopping). */
+  detach(): void {
+    const sources = this.listening;
+    this.listening = null;
+    this.held.clear();
+    if (!sources) return;
+    sources.window.removeEventListener("keydown", this.onKeyDown as EventListener);
+    sources.window.removeEventListener("keyup", this.onKeyUp as EventListener);
+    sources.window.removeEventListener("blur", this.release);
+    sources.document.removeEventListener("visibilitychange", this.release);
+  }
+
+  /** Let go of every key (one change call if any was held). */
+  readonly release = (): void => {
+    if (this.held.size === 0) return;
+    this.held.clear();
+    this.options.onChange();
+  };
+
+  /** Axes 0..3 of the keys held now (keysToAxes). */
+  axes(): [number, number, number, number] {
+    return keysToAxes(this.held);
+  }
+
+  get anyHeld(): boolean {
+    return this.held.size > 0;
+  }
+
+  private readonly onKeyDown = (event: KeyboardEvent): void => {
+    if (this.options.accepts && !this.options.accepts()) return;
+    if (event.ctrlKey || event.metaKey || event.altKey || isEditableTarget(event.target)) return;
+    const key = driveKeyOf(event);
+    if (!key) return;
+    event.preventDefault();
+    this.held.add(key);
+    this.options.onChange();
+  };
+
+  private readonly onKeyUp = (event: KeyboardEvent): void => {
+    const key = driveKeyOf(event);
+    if (key && this.held.delete(key)) this.options.onChange();
+  };
 }
