@@ -65,6 +65,10 @@ class DemoSeries(BaseModel):
     robot_x: list[float | None]
     robot_y: list[float | None]
     robot_yaw: list[float | None]
+    subject_x: list[float | None]
+    subject_y: list[float | None]
+    """Where the subject stood, in metres (it walks in a follow); None in demos recorded
+    before the subject could move (it stood at the origin)."""
     speed: list[float | None]
     reward: list[float]
     actions: dict[str, list[float]]
@@ -274,6 +278,8 @@ def _series(demonstration: Any) -> DemoSeries:
         robot_x=field("robot", "x"),
         robot_y=field("robot", "y"),
         robot_yaw=field("robot", "yaw"),
+        subject_x=field("subject", "x"),
+        subject_y=field("subject", "y"),
         speed=field("robot", "speed"),
         reward=[float(demonstration.rews[i]) for i in steps],
         actions={name: [float(demonstration.acts[i, k]) for i in steps] for k, name in enumerate(names)},
@@ -290,6 +296,8 @@ def _empty_series() -> DemoSeries:
         robot_x=[],
         robot_y=[],
         robot_yaw=[],
+        subject_x=[],
+        subject_y=[],
         speed=[],
         reward=[],
         actions={},
