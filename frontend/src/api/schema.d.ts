@@ -1705,6 +1705,10 @@ export interface components {
             robot_y: (number | null)[];
             /** Robot Yaw */
             robot_yaw: (number | null)[];
+            /** Subject X */
+            subject_x: (number | null)[];
+            /** Subject Y */
+            subject_y: (number | null)[];
             /** Speed */
             speed: (number | null)[];
             /** Reward */
@@ -2746,6 +2750,17 @@ export interface operations {
                     "application/json": components["schemas"]["InvalidInput"];
                 };
             };
+            /** @description too many failed password checks from this address or for this name: wait the Retry-After header's seconds (no password is checked meanwhile) */
+            429: {
+                headers: {
+                    /** @description seconds to wait */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
         };
     };
     logout_api_auth_logout_post: {
@@ -2833,6 +2848,15 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
+            /** @description this principal has no password (an API token, the local user) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
             /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
             413: {
                 headers: {
@@ -2849,6 +2873,17 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["InvalidInput"];
+                };
+            };
+            /** @description too many failed password checks from this address or for this name: wait the Retry-After header's seconds (no password is checked meanwhile) */
+            429: {
+                headers: {
+                    /** @description seconds to wait */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
         };

@@ -3,7 +3,7 @@ import { ApiError, trajectoryUrl } from "../api/client";
 import { getDemo } from "../api/library";
 import type { DemoDetail as Detail, DemoSeries } from "../api/types";
 import { FRAME, TARGET } from "../teleop/protocol";
-import { TARGET_BOX, indexAt, scale, squareBounds, subjectBox } from "./geometry";
+import { TARGET_BOX, indexAt, scale, sketchBounds, subjectBox, subjectMoves, subjectPath } from "./geometry";
 import { framingText, jerkText, num, pctText, shortDate } from "./format";
 import { JERK_HELP } from "./metricHelp";
 import { outlierVerdict } from "../library/outliers";
@@ -58,13 +58,23 @@ function drawPath(ctx: CanvasRenderingContext2D, series: DemoSeries, i: number):
   const size = PATH_SIZE;
   ctx.fillStyle = "#161a20";
   ctx.fillRect(0, 0, size, size);
-  // Include the subject (at the origin) so the path reads as "towards the subject".
-  const bounds = squareBounds([...series.robot_x, 0], [...series.robot_y, 0], 0.6);
+  // The subject is in the picture, so the path reads as "towards the subject"; it stands
+  // where the demo had it at this step (a follow's subject walks), not at the origin.
+  const subject = subjectPath(series);
+  const bounds = sketchBounds(series);
   const px = (x: number) => scale(x, bounds.minX, bounds.maxX, 8, size - 8);
   const py = (y: number) => scale(y, bounds.minY, bounds.maxY, size - 8, 8); // north up
+  if (subjectMoves(subject)) {
+    ctx.strokeStyle = "rgba(255, 87, 34, 0.45)"; // its walk, fainter than the robot's path
+    ctx.lineWidth = 1;
+    ctx.beginPath();
+    subject.forEach((p, k) => (k === 0 ? ctx.moveTo(px(p.x), py(p.y)) : ctx.lineTo(px(p.x), py(p.y))));
+    ctx.stroke();
+  }
+  const here = subject[i] ?? { x: 0, y: 0 };
   ctx.fillStyle = "#ff5722";
   ctx.beginPath();
-  ctx.arc(px(0), py(0), 5, 0, Math.PI * 2);
+  ctx.arc(px(here.x), py(here.y), 5, 0, Math.PI * 2);
   ctx.fill();
   ctx.strokeStyle = "#4fc3f7";
   ctx.lineWidth = 1.5;
@@ -211,10 +221,10 @@ export function DemoDetailPanel({ demoId, onClose }: { demoId: number; onClose: 
                 width={PATH_SIZE}
                 height={PATH_SIZE}
                 data-testid="detail-path-canvas"
-                aria-label="Top-down path of the robot; the subject is the orange dot"
+                aria-label="Top-down path of the robot; the subject is the orange dot, its walk the faint orange line"
               />
               <figcaption>
-                path (top-down, subject at the origin) · speed {num(series.speed[index], 2)} m/s
+                path (top-down, subject in orange) · speed {num(series.speed[index], 2)} m/s
               </figcaption>
             </figure>
           </div>

@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { SUBJECT_ASPECT, TARGET_BOX, indexAt, scale, squareBounds, subjectBox } from "./geometry";
+import { SUBJECT_ASPECT, TARGET_BOX, indexAt, scale, sketchBounds, squareBounds, subjectBox, subjectMoves, subjectPath } from "./geometry";
 
 describe("subjectBox", () => {
   it("covers `area` percent of the 120 x 80 frame, centred, with the subject's aspect", () => {
@@ -40,5 +40,41 @@ describe("scale, squareBounds, indexAt", () => {
     expect(indexAt(times, 0.1)).toBe(0);
     expect(indexAt(times, 0.25)).toBe(1);
     expect(indexAt(times, 9)).toBe(2);
+  });
+});
+
+describe("the top-down sketch's subject", () => {
+  // A follow: the robot trails a subject walking along +x from (-7.5, 0).
+  const follow = {
+    robot_x: [-9, -8.5, -8],
+    robot_y: [1, 1, 1],
+    subject_x: [-7.5, -7, -6.5],
+    subject_y: [0, 0, 0],
+  };
+
+  it("stands where the demo had it at each step, not at the origin", () => {
+    expect(subjectPath(follow)).toEqual([
+      { x: -7.5, y: 0 },
+      { x: -7, y: 0 },
+      { x: -6.5, y: 0 },
+    ]);
+    expect(subjectMoves(subjectPath(follow))).toBe(true);
+  });
+
+  it("is in the picture with the robot's path, wherever they are", () => {
+    const bounds = sketchBounds(follow);
+    for (const x of [...follow.robot_x, ...follow.subject_x]) expect(x > bounds.minX && x < bounds.maxX).toBe(true);
+    expect(bounds.maxX).toBeLessThan(0); // the origin, where nobody is, is not drawn in
+  });
+
+  it("stands at the origin in demos recorded before the subject could move", () => {
+    const older = { robot_x: [-2, -1], robot_y: [0, 0], subject_x: [null, null], subject_y: [null, null] };
+    expect(subjectPath(older)).toEqual([
+      { x: 0, y: 0 },
+      { x: 0, y: 0 },
+    ]);
+    expect(subjectMoves(subjectPath(older))).toBe(false);
+    expect(sketchBounds(older).maxX).toBeGreaterThan(0);
+    expect(sketchBounds({ robot_x: [], robot_y: [], subject_x: [], subject_y: [] })).toEqual({ minX: -0.6, maxX: 0.6, minY: -0.6, maxY: 0.6 });
   });
 });

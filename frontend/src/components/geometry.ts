@@ -74,3 +74,46 @@ export function indexAt(times: readonly number[], t: number): number {
   }
   return found;
 }
+
+export interface Point {
+  x: number;
+  y: number;
+}
+
+/** What the top-down sketch reads of a demo's series (metres, world frame). */
+export interface SketchSeries {
+  robot_x: readonly (number | null)[];
+  robot_y: readonly (number | null)[];
+  subject_x: readonly (number | null)[];
+  subject_y: readonly (number | null)[];
+}
+
+/**
+ * Where the subject stood at each step (one point per robot sample): the series' own
+ * position (a follow's subject walks, a shot may place it anywhere), or the origin at a
+ * step that says nothing (demos recorded before the subject could move stood it there).
+ */
+export function subjectPath(series: SketchSeries): Point[] {
+  return series.robot_x.map((_, i) => {
+    const x = series.subject_x[i];
+    const y = series.subject_y[i];
+    return x != null && y != null ? { x, y } : { x: 0, y: 0 };
+  });
+}
+
+/** True when the subject is not at one place the whole demo (the sketch then draws its walk). */
+export function subjectMoves(path: readonly Point[]): boolean {
+  const first = path[0];
+  return first !== undefined && path.some((p) => p.x !== first.x || p.y !== first.y);
+}
+
+/** The sketch's bounds: the robot's path and the subject's, so both are in the picture. */
+export function sketchBounds(series: SketchSeries, pad = 0.6): Bounds {
+  const subject = subjectPath(series);
+  const origin = subject.length === 0 ? [0] : [];
+  return squareBounds(
+    [...series.robot_x, ...subject.map((p) => p.x), ...origin],
+    [...series.robot_y, ...subject.map((p) => p.y), ...origin],
+    pad,
+  );
+}
