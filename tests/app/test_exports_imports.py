@@ -165,6 +165,7 @@ def test_lerobot_export_layout_and_content(recorded: dict[str, list[Item]], tmp_
     assert info["robot_type"] == "dolly_filming_robot"
     assert (info["total_episodes"], info["total_frames"], info["total_tasks"]) == (2, total, 1)
     assert (info["chunks_size"], info["data_files_size_in_mb"], info["fps"]) == (1000, 100, 30)
+    assert info["video_files_size_in_mb"] == 200
     assert info["splits"] == {"train": "0:2"}
     assert info["data_path"] == "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
     assert info["video_path"] is None
@@ -233,6 +234,66 @@ def test_lerobot_export_layout_and_content(recorded: dict[str, list[Item]], tmp_
     for name in ("action", "next.reward", "timestamp", "frame_index", "episode_index", "index", "task_index"):
         assert set(stats[name]) >= {"mean", "std", "min", "max"}
     assert len(stats["action"]["std"]) == len(ACTION_FIELDS[task])
+
+
+LEROBOT_INFO_KEYS = [
+    "codebase_version",
+    "robot_type",
+    "total_episodes",
+    "total_frames",
+    "total_tasks",
+    "chunks_size",
+    "data_files_size_in_mb",
+    "video_files_size_in_mb",
+    "fps",
+    "splits",
+    "data_path",
+    "video_path",
+    "features",
+]
+"""What lerobot 0.4.4's `create_empty_dataset_info` (lerobot/datasets/utils.py) writes, in its order."""
+
+
+def test_lerobot_info_holds_every_key_lerobot_writes(recorded: dict[str, list[Item]], tmp_path: Path) -> None:
+    info = json.loads((export_lerobot(recorded["base"], tmp_path / "lerobot") / "meta/info.json").read_text())
+    assert list(info) == LEROBOT_INFO_KEYS
+    # LeRobot's default, written without videos too: its split_dataset reads it.
+    assert info["video_files_size_in_mb"] == 200
+
+
+def _column(data: pd.DataFrame, name: str) -> np.ndarray:
+    """A data parquet column as a (frames, width) float64 matrix: a flag as 0 or 1."""
+    return np.stack(data[name].to_numpy()).reshape(len(data), -1).astype(np.float64)
+
+
+def test_lerobot_stats_hold_the_quantiles_of_every_feature_flags_included(
+    recorded: dict[str, list[Item]], tmp_path: Path
+) -> None:
+    items = [_corrected(recorded["base"][0]), recorded["base"][1]]  # 40 steps the person drove; one take done
+    root = export_lerobot(items, tmp_path / "lerobot")
+    features = json.loads((root / "meta/info.json").read_text())["features"]
+    stats = json.loads((root / "meta/stats.json").read_text())
+    data = pd.read_parquet(root / "data/chunk-000/file-000.parquet")
+    quantiles = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}  # LeRobot's keys
+    assert list(stats) == list(features)
+    for name, feature in features.items():
+        values = _column(data, name)
+        assert list(stats[name]) == ["min", "max", "mean", "std", "count", *quantiles], name
+        assert stats[name]["count"] == [len(data)]
+        for key, share in quantiles.items():
+            assert len(stats[name][key]) == feature["shape"][0]
+            expected = np.quantile(values, share, axis=0, method="inverted_cdf")
+            np.testing.assert_allclose(stats[name][key], expected, err_msg=f"{name} {key}")
+    # Flags: min and max as bools, the mean the share of frames flagged, as LeRobot writes them.
+    assert (stats["intervention"]["min"], stats["intervention"]["max"]) == ([False], [True])
+    assert stats["intervention"]["mean"] == pytest.approx([40 / len(data)])
+    assert stats["next.done"]["max"] == [True] and stats["next.done"]["mean"] == pytest.approx([1 / len(data)])
+
+    episodes = pd.read_parquet(root / "meta/episodes/chunk-000/file-000.parquet")
+    first = _column(data[data["episode_index"] == 0], "action")
+    np.testing.assert_allclose(episodes["stats/action/q90"][0], np.quantile(first, 0.9, axis=0, method="inverted_cdf"))
+    assert [list(flag) for flag in episodes["stats/intervention/max"]] == [[True], [False]]
+    assert [list(count) for count in episodes["stats/next.done/count"]] == [[len(items[0][1])], [len(items[1][1])]]
 
 
 def test_lerobot_export_refuses_mixed_tasks(recorded: dict[str, list[Item]], tmp_path: Path) -> None:
