@@ -29,7 +29,10 @@ SHOT_NAME_MAX_LENGTH = 32
 
 
 class _Message(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # Strict: these messages move the robot, so a wrongly typed field is refused, never read
+    # as a number or a flag ("1" or true as a throttle, "yes" as a connected pad), as ROS 2
+    # refuses a wrongly typed message at the wire. JSON's integers still fill float fields.
+    model_config = ConfigDict(extra="forbid", strict=True)
 
 
 class InputMessage(_Message):
@@ -136,8 +139,24 @@ ClientMessage = Annotated[
 CLIENT_MESSAGES: TypeAdapter[Any] = TypeAdapter(ClientMessage)
 
 
+MESSAGE_TYPES = frozenset(
+    model.model_fields["type"].default
+    for model in (
+        InputMessage, ResetMessage, TaskMessage, ShotMessage, RecordMessage, RolloutMessage, StopMessage,
+        SaveMessage, DiscardMessage, PingMessage,
+    )
+)  # fmt: skip
+"""The `type` of every client message."""
+
+
 class ProtocolError(ValueError):
     """A client message that is not valid JSON or not one of the protocol's messages."""
+
+    def __init__(self, message: str, about: str | None = None) -> None:
+        super().__init__(message)
+        self.about = about
+        """The message type that was refused (a known `type` with a bad field); None when
+        the frame was not JSON or named no message of the protocol."""
 
 
 def parse_client_message(raw: str | bytes) -> Any:
@@ -145,10 +164,12 @@ def parse_client_message(raw: str | bytes) -> Any:
     try:
         return CLIENT_MESSAGES.validate_json(raw)
     except ValidationError as error:
-        problems = "; ".join(
-            f"{'.'.join(str(p) for p in e['loc']) or 'message'}: {e['msg']}" for e in error.errors()[:5]
-        )
-        raise ProtocolError(f"invalid message: {problems}") from None
+        errors = error.errors()
+        problems = "; ".join(f"{'.'.join(str(p) for p in e['loc']) or 'message'}: {e['msg']}" for e in errors[:5])
+        # A tagged union's errors start at the tag: `input.axes.0` is an input message's.
+        tags = {e["loc"][0] for e in errors if e["loc"]}
+        about = next(iter(tags)) if len(tags) == 1 and tags <= MESSAGE_TYPES else None
+        raise ProtocolError(f"invalid message: {problems}", about=str(about) if about else None) from None
 
 
 # -- server to client -------------------------------------------------------------------

@@ -2,7 +2,8 @@
 /ws/robots/{id}/takeover: an operator taking over the robot's run (below the feed's format).
 
 The server sends; whatever the browser sends is ignored. An unknown robot is closed with
-4404. Messages (the models are in `app.robots.live`):
+4404, an id no robot row can have (below 1 or over 2**31 - 1, the REST routes' 422) with
+4422 and the reason "robot id out of range". Messages (the models are in `app.robots.live`):
 
 Text frames, one JSON object each, `type` naming it:
 
@@ -46,8 +47,11 @@ progress as a `takeover` (`app.robots.takeover`); the robot drives with it from 
 step and hands back to the policy on release or 250 ms without input. The studio answers
 only when it cannot: `{"type": "error", "message": "...", "about": "takeover"}` (no run in
 progress, another operator driving: at most once a second), or `about: "input"` for a
-malformed message; `MAX_BAD_MESSAGES` of those in a row close the socket (1008), one over
-16 kB closes it with 1009, an unknown robot with 4404.
+malformed message. Input is parsed strictly (`app.teleop.protocol`): a string or a bool
+where a number is expected (`"axes": ["0", "-1"]`, `"buttons": [false, true]`), a string
+for `connected`, or null for a field, is malformed, and none of it reaches the robot.
+`MAX_BAD_MESSAGES` malformed messages in a row close the socket (1008), one over 16 kB
+closes it with 1009, an unknown robot with 4404, an id out of range with 4422.
 """
 
 from __future__ import annotations
@@ -68,7 +72,12 @@ from app.teleop import protocol as teleop
 router = APIRouter(tags=["robots"])
 
 CLOSE_NOT_FOUND = 4404
+CLOSE_OUT_OF_RANGE = 4422
+"""An id no robot can have: the REST routes answer it 422, the sockets close with 4422."""
 CLOSE_POLICY_VIOLATION = 1008
+MAX_ROBOT_ID = 2**31 - 1
+"""The largest id a robot row can have (an SQL integer), as the REST routes' `RobotId`: a
+larger one would overflow the database's query (an OverflowError, and no close frame)."""
 MAX_BAD_MESSAGES = 20
 """Malformed takeover messages in a row before the studio closes the socket."""
 REFUSAL_EVERY_S = 1.0
@@ -76,10 +85,20 @@ REFUSAL_EVERY_S = 1.0
 _INPUT: TypeAdapter[teleop.InputMessage] = TypeAdapter(teleop.InputMessage)
 
 
+async def _refused_id(websocket: WebSocket, robot_id: int) -> bool:
+    """Close the (accepted) socket with 4422 if no robot can have `robot_id`; True if closed."""
+    if 1 <= robot_id <= MAX_ROBOT_ID:
+        return False
+    await websocket.close(code=CLOSE_OUT_OF_RANGE, reason="robot id out of range")
+    return True
+
+
 @router.websocket("/ws/robots/{robot_id}/live")
 async def live_feed(websocket: WebSocket, robot_id: int) -> None:
     hub: RobotHub = websocket.app.state.robots
     await websocket.accept()
+    if await _refused_id(websocket, robot_id):
+        return
     try:
         status = await hub.status_message(robot_id)
     except RobotNotFoundError as error:
@@ -114,6 +133,8 @@ async def _send_forever(websocket: WebSocket, subscriber: LiveSubscriber) -> Non
 async def takeover(websocket: WebSocket, robot_id: int) -> None:
     hub: RobotHub = websocket.app.state.robots
     await websocket.accept()
+    if await _refused_id(websocket, robot_id):
+        return
     try:
         await asyncio.to_thread(hub.registry.get, robot_id)
     except RobotNotFoundError as error:

@@ -123,8 +123,8 @@ async def _receive_forever(websocket: WebSocket, session: TeleopSession, worker:
             raise WebSocketDisconnect(p.CLOSE_TOO_BIG)
         try:
             message = p.parse_client_message(raw)
-        except p.ProtocolError as error:
-            await _send(websocket, p.Error(message=str(error)))
+        except p.ProtocolError as error:  # nothing of it is applied: a refused input drives nothing
+            await _send(websocket, p.Error(message=str(error), about=error.about))
             continue
         try:
             replies = await loop.run_in_executor(worker, session.handle, message)
