@@ -24,7 +24,7 @@ from typing import Any
 from app.models import RunStatus
 from app.robots.hub_state import HubState
 from app.robots.registry import RobotConflictError
-from app.teleop.mapping import StickMapping, deadman_held, target_action
+from app.teleop.mapping import StickMapping, drive_held, target_action
 from app.teleop.protocol import InputMessage
 from robot.agent import protocol as p
 
@@ -38,13 +38,9 @@ class TakeoverRefusedError(RobotConflictError):
 
 def input_held(message: InputMessage, mapping: StickMapping) -> bool:
     """Does this input take over? As capture's session decides it drives
-    (`app.teleop.session`): a connected pad with the dead-man held, or a keyboard drive key
-    held (the keyboard's dead-man)."""
-    if not message.connected:
-        return False
-    if message.source == "keyboard":
-        return any(abs(a) > 0 for a in message.axes)
-    return deadman_held(message.buttons, mapping)
+    (`app.teleop.mapping.drive_held`): a connected pad with the dead-man held, or a keyboard
+    drive key held (the keyboard's dead-man)."""
+    return message.connected and drive_held(message, mapping)
 
 
 def takeover_entry(started_step: int, ended_step: int, reason: str, at: str) -> dict[str, Any]:

@@ -21,6 +21,7 @@ motor controller would. Change any of it with `DOLLY_TELEOP_MAPPING` (JSON of
 from __future__ import annotations
 
 from app.core.stick_mapping import AxisBinding, StickMapping
+from app.teleop.protocol import InputMessage
 from robot.agent.takeover import rate_limited
 from robot.spaces import ACTION_FIELDS
 
@@ -30,6 +31,7 @@ __all__ = [
     "apply_deadzone",
     "axes_for_action",
     "deadman_held",
+    "drive_held",
     "rate_limited",
     "target_action",
 ]
@@ -51,6 +53,15 @@ def deadman_held(buttons: list[float], mapping: StickMapping) -> bool:
     if not mapping.deadman_buttons:
         return True
     return any(index < len(buttons) and buttons[index] > 0.5 for index in mapping.deadman_buttons)
+
+
+def drive_held(message: InputMessage, mapping: StickMapping) -> bool:
+    """Does this input hold the dead-man? A pad's dead-man button, or on the keyboard any
+    drive key held (the keyboard's dead-man: release it and the robot stops). Capture's
+    session and a takeover on the robot decide it here alike."""
+    if message.source == "keyboard":
+        return any(abs(a) > 0 for a in message.axes)
+    return deadman_held(message.buttons, mapping)
 
 
 def target_action(task: str, axes: list[float], mapping: StickMapping) -> list[float]:

@@ -25,8 +25,11 @@ Outside a take the policy does nothing: free driving is the operator's alone.
 
 A flush that fails does not end the session: the session logs it, tells the client
 once (an `error` with `about: "flush"`, from `pop_messages`), keeps the steps in memory
-and tries the flush again every `STORAGE_RETRY_S` on its clock; telemetry says
-`paused_reason: "storage"` meanwhile.
+and tries the flush again every `STORAGE_RETRY_S` on its clock
+(`app.teleop.storage_outage`); telemetry says `paused_reason: "storage"` meanwhile.
+
+What the operator sees of each step, the camera frame and the telemetry, is drawn by
+`app.teleop.view`.
 """
 
 from __future__ import annotations
@@ -36,41 +39,23 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import cv2
 import numpy as np
 
 from app.library.demos import DemoLibrary
 from app.library.recorder import FlushError, Recorder
 from app.models import DemoSource
 from app.teleop import protocol as p
-from app.teleop.mapping import StickMapping, deadman_held, rate_limited, target_action
+from app.teleop.mapping import StickMapping, drive_held, rate_limited, target_action
 from app.teleop.rollout import PolicyLoader, RolloutPolicyError
+from app.teleop.storage_outage import StorageOutage
+from app.teleop.view import FRAME_HEIGHT, FRAME_WIDTH, render_frame, step_telemetry
 from robot.agent.policy import OnnxPolicy
-from robot.config import FRAME_HEIGHT_UNITS, FRAME_WIDTH_UNITS
 from robot.envs.dolly_in import DollyInEnv
-from robot.overlay import draw_framing_overlay
 from robot.shots import DEFAULT_SHOT, SHOT_NAMES, SHOT_TITLES, SHOTS
 from robot.spaces import ACTION_FIELDS
-from robot.video import encode_jpeg
 
-FRAME_WIDTH = 320
-FRAME_HEIGHT = 240
-JPEG_QUALITY = 80
 OPERATOR_INPUT_FIELDS = ("left_x", "left_y", "right_x", "right_y", "lb", "rb")
 """The raw controls stored with every recorded step."""
-HUD_COLOUR = (235, 235, 235)
-REC_COLOUR = (255, 60, 60)
-POLICY_COLOUR = (90, 200, 255)
-YOU_COLOUR = (255, 200, 60)
-STORAGE_RETRY_S = 1.0
-"""While a take cannot be written, its flush is tried again this often (server clock,
-seconds): it resumes within a second of the folder coming back, and a failing disk or
-bucket is asked once a second, not 30 times."""
-
-PROGRESS_SHOTS = frozenset(name for name, spec in SHOTS.items() if spec.area_direction == 0.0)
-"""The shots that end on distance, angle or time (trucks, arc, follow): telemetry says how
-much of them is done. The dolly shots end on the subject's size (their area direction is
-+1 or -1), which the framing's area against the target says already."""
 
 log = logging.getLogger(__name__)
 
@@ -129,14 +114,17 @@ class TeleopSession:
         self._paused_since = 0.0
         self.paused_reason: p.PauseReason | None = None
         """Why the take is paused (None unless `state` is "paused")."""
-        self.storage_error: str | None = None
-        """Why the take in progress cannot be written, until a flush succeeds again."""
-        self._storage_retry_at = 0.0
+        self.storage = StorageOutage()
         self._pad_lost = False
         self._outbox: list[Any] = []
         self._stepped_at = 0.0
         self._env: DollyInEnv | None = None
         self._make_env()
+
+    @property
+    def storage_error(self) -> str | None:
+        """Why the take in progress cannot be written, until a flush succeeds again."""
+        return self.storage.error
 
     # -- env -----------------------------------------------------------------------------
     def _make_env(self) -> None:
@@ -277,7 +265,7 @@ class TeleopSession:
         self.recorder.begin(self.obs, timestamp=0.0)
         self._record_started_at = self.clock()
         self._paused_for = 0.0
-        self._clear_storage_error()
+        self.storage.clear()
         self.state = "recording"
 
     def _end_take(self) -> None:
@@ -287,7 +275,7 @@ class TeleopSession:
         self.driver = "you"
         self.state = "idle"
         self.paused_reason = None
-        self._clear_storage_error()
+        self.storage.clear()
         self._reset()
 
     def _on_stop(self, message: p.StopMessage) -> list[Any]:
@@ -332,12 +320,7 @@ class TeleopSession:
         if self.latest is None:
             return False, False, False
         fresh = now - self._latest_at <= self.mapping.stale_input_s
-        connected = self.latest.connected
-        if self.latest.source == "keyboard":
-            held = any(abs(a) > 0 for a in self.latest.axes)  # a held drive key is the dead-man
-        else:
-            held = deadman_held(self.latest.buttons, self.mapping)
-        return fresh, held, connected
+        return fresh, drive_held(self.latest, self.mapping), self.latest.connected
 
     def tick(self) -> tuple[p.Telemetry, bytes]:
         """One control step: apply the latest input, step the env, render the view."""
@@ -352,8 +335,8 @@ class TeleopSession:
         self._stepped_at = now
         fresh, held, connected = self._input_status(now)
         self._pad_lost = not connected and self.latest is not None
-        if self.storage_error is not None and now >= self._storage_retry_at:
-            self._retry_flush(now)
+        if self.storage.due(now):
+            self.storage.retry(now, self.recorder)
         self._update_pause(now)
         moving = self.state in ("idle", "recording") and not self.episode_over
         if moving:
@@ -394,45 +377,9 @@ class TeleopSession:
         self.paused_reason = reason
 
     def _storage_failed(self, now: float, error: Exception) -> None:
-        first = self.storage_error is None
-        self.storage_error = str(error)
-        self._storage_retry_at = now + STORAGE_RETRY_S
-        if not first:
-            log.debug("teleop: flushing demo %s failed again: %s", self._demo_id(), error)
-            return
-        log.warning(
-            "teleop: flushing demo %s failed (%s); the take is paused, nothing recorded is lost, retrying every %.0f s",
-            self._demo_id(),
-            error,
-            STORAGE_RETRY_S,
-        )
-        self._outbox.append(
-            p.Error(
-                message=(
-                    f"The take is paused: saving it failed ({error}). Nothing recorded is lost; "
-                    "it resumes when the data folder can be written again."
-                ),
-                about="flush",
-            )
-        )
-
-    def _retry_flush(self, now: float) -> None:
-        if self.recorder is None:
-            self._clear_storage_error()
-            return
-        try:
-            self.recorder.flush()
-        except Exception as error:
-            self._storage_failed(now, error)
-            return
-        log.info(
-            "teleop: demo %s flushed again; the take goes on (%d steps kept)", self._demo_id(), self.recorder.length
-        )
-        self._clear_storage_error()
-
-    def _clear_storage_error(self) -> None:
-        self.storage_error = None
-        self._storage_retry_at = 0.0
+        notice = self.storage.failed(now, error, self._demo_id())
+        if notice is not None:
+            self._outbox.append(notice)
 
     def _demo_id(self) -> int | None:
         return self.recorder.demo_id if self.recorder is not None else None
@@ -481,9 +428,6 @@ class TeleopSession:
 
     # -- output ----------------------------------------------------------------------------
     def _telemetry(self, now: float, fresh: bool, held: bool, connected: bool) -> p.Telemetry:
-        framing = self.info["framing"]
-        targets = self.env.config.targets
-        robot, turret = self.info["robot"], self.info["turret"]
         recorder = self.recorder
         recording = p.RecordingTelemetry(
             state=self.state,  # type: ignore[arg-type]
@@ -494,66 +438,41 @@ class TeleopSession:
             storage_error=self.storage_error if recorder else None,
             intervention_steps=recorder.intervention_steps if recorder else 0,
         )
-        return p.Telemetry(
-            step=self.step_count,
-            time_s=self.step_count * self.env.config.control_dt_s,
+        operator_input = p.InputTelemetry(
+            fresh=fresh,
+            deadman=held,
+            connected=connected,
+            t=self.latest.t if self.latest else None,
+            source=self.latest.source if self.latest else "none",
+        )
+        return step_telemetry(
+            self.env,
+            self.info,
             task=self.task,
             shot=self.shot,
-            progress=min(1.0, max(0.0, self.env.shot.progress)) if self.shot in PROGRESS_SHOTS else None,
-            targets=p.TargetsTelemetry(x=targets.x, y=targets.y, area=targets.area_pct),
             start=self.start,
-            framing=p.FramingTelemetry(**framing),
-            errors=p.ErrorsTelemetry(
-                x=framing["x"] - targets.x if framing["visible"] else 0.0,
-                y=framing["y"] - targets.y if framing["visible"] else 0.0,
-                area=framing["area"] - targets.area_pct if framing["visible"] else -targets.area_pct,
-            ),
-            speed_m_s=robot["speed"],
-            yaw_rate_rad_s=robot["yaw_rate"],
-            pan_rad=turret["pan"],
-            tilt_rad=turret["tilt"],
-            action=list(self.action),
-            reward=float(self.reward),
-            reward_terms=dict(self.terms),
-            outcome=self.info["outcome"],
+            step=self.step_count,
+            action=self.action,
+            reward=self.reward,
+            reward_terms=self.terms,
             recording=recording,
-            input=p.InputTelemetry(
-                fresh=fresh,
-                deadman=held,
-                connected=connected,
-                t=self.latest.t if self.latest else None,
-                source=self.latest.source if self.latest else "none",
-            ),
+            operator_input=operator_input,
             driver=self.driver,
             policy_id=self.policy_id,
         )
 
     def _frame(self, now: float) -> bytes:
-        """The camera view (3:2, with the framing overlay) above a status strip, as JPEG."""
-        camera_height = round(FRAME_WIDTH * FRAME_HEIGHT_UNITS / FRAME_WIDTH_UNITS)
-        view = self.env.render_camera(FRAME_WIDTH, overlay=False, height_px=camera_height)
-        view = draw_framing_overlay(view, self.env.framing, self.env.config.targets, rule_of_thirds=True)
-        frame = np.zeros((FRAME_HEIGHT, FRAME_WIDTH, 3), dtype=np.uint8)
-        frame[:camera_height] = view
-        status = f"{self.task.upper()}  {self.start}  step {self.step_count}"
-        cv2.putText(frame, status, (6, FRAME_HEIGHT - 9), cv2.FONT_HERSHEY_SIMPLEX, 0.38, HUD_COLOUR, 1, cv2.LINE_AA)
-        if self.policy is not None:
-            driver, colour = ("POLICY", POLICY_COLOUR) if self.driver == "policy" else ("YOU", YOU_COLOUR)
-            cv2.putText(frame, driver, (150, FRAME_HEIGHT - 9), cv2.FONT_HERSHEY_SIMPLEX, 0.38, colour, 1, cv2.LINE_AA)
+        take_label = None
         if self.state in ("recording", "paused") and self.recorder is not None:
-            label = f"REC {self._take_time(now):5.1f}s" if self.state == "recording" else "PAUSED"
-            cv2.circle(frame, (FRAME_WIDTH - 92, FRAME_HEIGHT - 13), 5, REC_COLOUR, -1, cv2.LINE_AA)
-            cv2.putText(
-                frame,
-                label,
-                (FRAME_WIDTH - 82, FRAME_HEIGHT - 9),
-                cv2.FONT_HERSHEY_SIMPLEX,
-                0.38,
-                REC_COLOUR,
-                1,
-                cv2.LINE_AA,
-            )
-        return encode_jpeg(frame, JPEG_QUALITY)
+            take_label = f"REC {self._take_time(now):5.1f}s" if self.state == "recording" else "PAUSED"
+        return render_frame(
+            self.env,
+            task=self.task,
+            start=self.start,
+            step=self.step_count,
+            rollout_driver=self.driver if self.policy is not None else None,
+            take_label=take_label,
+        )
 
     def hello(self) -> p.Hello:
         return p.Hello(

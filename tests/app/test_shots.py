@@ -11,7 +11,8 @@ from app.library.exports import export_imitation, export_lerobot, task_descripti
 from app.library.imports import UploadError, read_imitation_dataset
 from app.models import Demo, ShotName
 from app.teleop import protocol as p
-from app.teleop.session import PROGRESS_SHOTS, SessionError, TeleopSession
+from app.teleop.session import SessionError, TeleopSession
+from app.teleop.view import PROGRESS_SHOTS
 from robot.shots import SHOT_NAMES
 from tests.app.test_teleop import FORWARD, FakeClock, drive, next_of, read_until
 

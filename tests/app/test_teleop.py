@@ -18,7 +18,8 @@ from app.library import demo_files
 from app.library.demos import NotFoundError
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping, apply_deadzone, rate_limited, target_action
-from app.teleop.session import FRAME_HEIGHT, FRAME_WIDTH, SessionError, TeleopSession
+from app.teleop.session import SessionError, TeleopSession
+from app.teleop.view import FRAME_HEIGHT, FRAME_WIDTH
 from tests.loopback import LoopbackClient
 
 FORWARD = [0.0, -1.0, 0.0, 0.0]  # left stick pushed up
@@ -169,7 +170,7 @@ def test_a_failed_flush_pauses_the_take_until_storage_is_back_and_loses_nothing(
     session.handle(p.RecordMessage(operator="ana"))
     drive(session, 30, axes=SLOW)  # the first flush: the demos folder exists
     demo_id = session.recorder.demo_id
-    with unwritable_demos(studio.settings), caplog.at_level(logging.WARNING, logger="app.teleop.session"):
+    with unwritable_demos(studio.settings), caplog.at_level(logging.WARNING, logger="app.teleop.storage_outage"):
         paused = drive(session, 30, axes=SLOW)  # step 60's flush fails
         (error,) = session.pop_messages()
         assert error.type == "error" and error.about == "flush" and "demos" in error.message
