@@ -28,7 +28,7 @@ from typing import Any
 
 def record_demos(task: str, count: int, path: Path) -> None:
     from app.core.config import Settings
-    from app.jobs.config import DIVERSITY_LEVELS
+    from app.jobs.experiment import DIVERSITY_LEVELS
     from app.library.seeding import seed_demos
     from app.studio import Studio
     from worker.experiments import level_seed
@@ -60,7 +60,7 @@ def headline(metrics: dict[str, Any]) -> dict[str, float]:
 def run_one(job: dict[str, Any]) -> dict[str, Any]:
     import torch
 
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
     from worker.algorithms import make_learner
     from worker.context import JobContext
     from worker.evaluation import evaluate, sb3_policy_callable

@@ -43,7 +43,8 @@ def main() -> None:
     import torch
 
     from app.core.config import Settings
-    from app.jobs.config import PPOConfig, TrainConfig
+    from app.jobs.learners import PPOConfig
+    from app.jobs.train import TrainConfig
     from app.library.seeding import seed_demos
     from app.studio import Studio
     from worker.algorithms import make_learner

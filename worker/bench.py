@@ -4,7 +4,7 @@ same run (the ceiling: the cheapest env there is), at several `n_envs`; the time
 100-episode evaluation; optionally a full GAIL run that shows it still learns
 (`learn_steps`) and TD3's update ratio against wall-clock time (`td3_minutes`).
 
-Same settings: the defaults of `app.jobs.config` (lr 1e-4, minibatch 64, 5 epochs, one torch
+Same settings: the defaults of `app.jobs.learners` (lr 1e-4, minibatch 64, 5 epochs, one torch
 thread) with a rollout of 2,048 transitions per update however many envs share it
 (`n_steps` = 2048 / n_envs), so every row does the same gradient work per step and only
 the collection differs. GAIL learns from 25 scripted-expert demos (high diversity).
@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from app.jobs.config import ROLLOUT_TRANSITIONS
+from app.jobs.learners import ROLLOUT_TRANSITIONS
 
 GOALS = {
     "ppo_vs_pendulum_ppo": 1.0,
@@ -43,7 +43,7 @@ def _pendulum_ppo(steps: int, seed: int, n_envs: int) -> float:
 
 
 def _config(algo: str, task: str, steps: int, seed: int, n_envs: int, demos: bool, **overrides: Any) -> Any:
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
 
     return TrainConfig(
         algo=algo,
@@ -70,7 +70,7 @@ def _train(config: Any, demos: list[Any] | None, workdir: Path) -> tuple[float, 
 
 
 def _evaluation_seconds(policy: Any, task: str, one_by_one: bool) -> dict[str, float]:
-    from app.jobs.config import EvalConfig
+    from app.jobs.scoring import EvalConfig
     from worker.evaluation import evaluate, sb3_policy_callable
 
     timings: dict[str, float] = {}
@@ -93,7 +93,7 @@ def _evaluation_seconds(policy: Any, task: str, one_by_one: bool) -> dict[str, f
 
 def _learning_run(task: str, steps: int, seed: int, n_envs: int, demos: list[Any], workdir: Path) -> dict[str, Any]:
     """A whole GAIL run at `n_envs` and its 100-episode evaluation: learning, not speed alone."""
-    from app.jobs.config import EvalConfig
+    from app.jobs.scoring import EvalConfig
     from worker.evaluation import evaluate, sb3_policy_callable
 
     fps, learner = _train(_config("gail", task, steps, seed, n_envs, demos=True), demos, workdir)
@@ -115,7 +115,9 @@ def _td3_row(ratio: float, minutes: float, seed: int, workdir: Path) -> dict[str
     """TD3 trained for `minutes` of wall time with `ratio` gradient updates per env step."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from app.jobs.config import EvalConfig, TD3Config, TrainConfig
+    from app.jobs.learners import TD3Config
+    from app.jobs.scoring import EvalConfig
+    from app.jobs.train import TrainConfig
     from worker.algorithms.common import make_venv
     from worker.algorithms.td3 import TD3Learner
     from worker.context import JobContext
@@ -156,7 +158,7 @@ def bench_td3(
     policy evaluated on the 100 episodes: which ratio learns most per second."""
     import torch
 
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
 
     torch.set_num_threads(TrainConfig(algo="td3", task="base").torch_threads)
     with tempfile.TemporaryDirectory(prefix="dolly-bench-td3-") as folder:
@@ -197,7 +199,7 @@ def bench_train(
     import torch
 
     from app.core.config import Settings
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
     from app.library.seeding import seed_demos
     from app.studio import Studio
 

@@ -1,4 +1,5 @@
-"""What a running job sees of the world: its config, folder, and the queue to report to."""
+"""What a running job sees of the world: its config, folder, the queue to report to, and
+the names of the phases it reports (`JobPhaseName`)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,10 @@ from typing import Any
 from app.core.storage import Storage
 from app.jobs.queue import JobQueue
 from app.models import JobPhase, JobPhaseName, utc_now
+
+__all__ = ["CHECKPOINT_STATE", "PHASE_WRITE_S", "JobCancelledError", "JobContext", "JobPhaseName"]
+"""`JobPhaseName` is the vocabulary of `JobContext.phase` (the queue's, which the Jobs page
+shows), re-exported so that a job's code takes what it reports from its context alone."""
 
 CHECKPOINT_STATE = "state.json"
 """Written last into the checkpoint folder: its presence means the checkpoint is whole."""

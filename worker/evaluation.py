@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from app.jobs.config import EvalConfig
+from app.jobs.scoring import EvalConfig
 from robot.config import TaskConfig
 from robot.evaluation import EpisodeResult, PolicyCallable, run_episode, run_episodes, summarize
 from robot.starts import CANONICAL_STARTS

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from app.jobs.config import ExperimentConfig
+from app.jobs.experiment import ExperimentConfig
 from robot.shots import SHOT_TITLES
 
 

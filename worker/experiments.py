@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.jobs.config import DIVERSITY_LEVELS, ExperimentConfig
+from app.jobs.experiment import DIVERSITY_LEVELS, ExperimentConfig
 from app.jobs.queue import JobQueue
 from app.jobs.submit import JobRequest, submit_job
 from app.library.datasets import DatasetCreate

@@ -22,13 +22,13 @@ from typing import Any
 
 import numpy as np
 
-from app.jobs.config import ImproveConfig, TrainConfig
-from app.jobs.improve import plan_improve
+from app.jobs.improve import ImproveConfig, plan_improve
+from app.jobs.train import TrainConfig
 from app.library.demo_files import Demonstration
 from app.library.policies import PolicyRegistry
-from app.models import Job, JobPhaseName, PolicyLineage
+from app.models import Job, PolicyLineage
 from app.studio import Studio
-from worker.context import JobContext
+from worker.context import JobContext, JobPhaseName
 from worker.policies import load_sb3_policy, register_policy
 
 

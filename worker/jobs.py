@@ -10,11 +10,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.jobs.config import DEMO_ALGOS, EvalConfig, TrainConfig
+from app.jobs.fields import DEMO_ALGOS
+from app.jobs.scoring import EvalConfig
+from app.jobs.train import TrainConfig
 from app.library.policies import PolicyRegistry
-from app.models import Job, JobKind, JobPhaseName
+from app.models import Job, JobKind
 from app.studio import Studio
-from worker.context import JobContext
+from worker.context import JobContext, JobPhaseName
 from worker.policies import counting_episodes, load_sb3_policy, register_policy
 
 __all__ = ["load_demonstrations", "load_sb3_policy", "run_eval", "run_job", "run_train"]

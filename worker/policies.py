@@ -12,10 +12,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.jobs.config import TrainConfig
+from app.jobs.train import TrainConfig
 from app.library.policies import PolicyRegistry
-from app.models import Job, JobPhaseName
-from worker.context import JobContext
+from app.models import Job
+from worker.context import JobContext, JobPhaseName
 
 if TYPE_CHECKING:  # the learners import torch: only once a job runs
     from worker.algorithms.base import Learner

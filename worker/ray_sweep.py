@@ -31,8 +31,9 @@ from datetime import timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.jobs.config import DEMO_ALGOS, TrainConfig
+from app.jobs.fields import DEMO_ALGOS
 from app.jobs.queue import JobConflictError, JobQueue
+from app.jobs.train import TrainConfig
 from app.library.demo_files import Demonstration
 from app.library.policies import PolicyRegistry
 from app.models import Job, JobKind, JobStatus, utc_now

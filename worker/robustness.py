@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from app.jobs.config import EvalConfig
+from app.jobs.scoring import EvalConfig
 from robot.config import StartConfig, TaskConfig
 
 

@@ -61,13 +61,52 @@ def test_a_bad_improve_job_answers_4xx_saying_why_and_queues_nothing(client, ver
         (improve(bc, full), 409, "holds full demos, not base"),
         (improve(bc, corrections, base_dataset_version_id=full), 409, "holds full demos, not base"),
         (improve(ppo, corrections, method="gail"), 422, "GAIL continues only a GAIL or BC policy"),
-        (improve(bc, versions["untouched"]), 422, "holds no step a person drove"),
+        (improve(bc, versions["untouched"]), 422, "holds no correction"),
         (improve(bc, corrections, method="gail", gail_timesteps=100), 422, "config.gail_timesteps: GAIL needs"),
     ]
     for body, status, says in cases:
         response = client.post("/api/jobs", json=body)
         assert (response.status_code, says in response.json()["detail"]) == (status, True), (body, response.text)
     assert client.get("/api/jobs").json()["total"] == 0
+
+
+def test_corrections_without_a_takeover_answer_422_and_queue_nothing(client, versions, parents):
+    # The base version holds takes a person drove alone: no intervention data, nothing corrected.
+    response = client.post("/api/jobs", json=improve(parents["bc"], versions["base"]))
+    assert response.status_code == 422, response.text
+    assert response.json()["detail"] == (
+        f"dataset version {versions['base']} holds no correction: no rollout of a policy that a person took over "
+        "(takes a person drove alone can be the base: config.base_dataset_version_id)"
+    )
+    assert client.get("/api/jobs").json()["total"] == 0
+    # As the base, beside real corrections, the same takes are welcome.
+    body = improve(parents["bc"], versions["corrections"], base_dataset_version_id=versions["base"])
+    assert client.post("/api/jobs", json=body).status_code == 201
+
+
+def test_a_wrongly_typed_improve_field_answers_422_naming_it_and_queues_nothing(client, versions, parents):
+    good = improve(parents["bc"], versions["corrections"])
+    cases = [
+        ({"policy_id": str(parents["bc"])}, ["body", "policy_id"]),
+        ({"policy_id": True}, ["body", "policy_id"]),
+        ({"dataset_version": str(versions["corrections"])}, ["body", "dataset_version"]),
+        ({"dataset_version": float(versions["corrections"])}, ["body", "dataset_version"]),
+        ({"seed": True}, ["body", "seed"]),
+        ({"seed": "0"}, ["body", "seed"]),
+        ({"config": {"bc": {"n_epochs": True}}}, ["body", "config", "bc", "n_epochs"]),
+        ({"config": {"torch_threads": "1"}}, ["body", "config", "torch_threads"]),
+        ({"config": {"base_dataset_version_id": True}}, ["body", "config", "base_dataset_version_id"]),
+        ({"config": {"method": "gail", "gail_timesteps": 4096.0}}, ["body", "config", "gail_timesteps"]),
+    ]
+    for change, loc in cases:
+        response = client.post("/api/jobs", json={**good, **change})
+        assert response.status_code == 422, (change, response.text)
+        assert loc in [error["loc"] for error in response.json()["detail"]], (change, response.text)
+    assert client.get("/api/jobs").json()["total"] == 0
+    # An integer where a number is expected is a number, as in JSON.
+    response = client.post("/api/jobs", json={**good, "config": {"bc": {"learning_rate": 1, "ent_weight": 0}}})
+    assert response.status_code == 201, response.text
+    assert response.json()["config"]["bc"]["learning_rate"] == 1
 
 
 @pytest.mark.parametrize(
@@ -115,8 +154,7 @@ def test_an_improved_policy_shows_its_parent_and_lineage(client, studio, version
 
 
 def test_improving_an_improved_policy_keeps_every_earlier_rounds_data(studio, versions, parents, expert_takes):
-    from app.jobs.config import ImproveConfig
-    from app.jobs.improve import plan_improve
+    from app.jobs.improve import ImproveConfig, plan_improve
 
     earlier = {"parent_policy_id": parents["bc"], "method": "bc", "corrected_steps": 0, "base_steps": 0}
     earlier["dataset_version_ids"] = [versions["base"], versions["untouched"]]

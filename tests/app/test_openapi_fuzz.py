@@ -74,7 +74,7 @@ def train_config_fields() -> list[tuple[str | int, ...]]:
     """A job's `config` is an open object in the spec; its fields are TrainConfig's."""
     from dataclasses import fields, is_dataclass
 
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
 
     paths: list[tuple[str | int, ...]] = []
     for outer in fields(TrainConfig):

@@ -120,7 +120,7 @@ def test_a_failed_job_says_one_sentence_and_keeps_its_traceback_behind_details(p
     """A job queued behind the API's checks with 100 steps fails as it would in the worker."""
     from playwright.sync_api import expect
 
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
 
     job_id = queue_job(studio_up)
 

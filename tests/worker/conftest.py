@@ -153,7 +153,7 @@ def finished(job: dict) -> bool:
 def paper_demos(tmp_path_factory) -> dict[str, list]:
     """The 25 high-diversity demos per task that `dolly experiment paper` records."""
     from app.core.config import Settings
-    from app.jobs.config import DIVERSITY_LEVELS
+    from app.jobs.experiment import DIVERSITY_LEVELS
     from app.library.seeding import seed_demos
     from app.studio import Studio
     from worker.experiments import level_seed

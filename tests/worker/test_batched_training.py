@@ -8,7 +8,8 @@ import pytest
 from pydantic import ValidationError
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-from app.jobs.config import EvalConfig, TrainConfig, validate_train_config
+from app.jobs.scoring import EvalConfig
+from app.jobs.train import TrainConfig, validate_train_config
 from robot.envs.dolly_in import DollyInEnv
 from robot.envs.vec_env import BatchedDollyInVecEnv
 from robot.evaluation import run_episode, run_episodes

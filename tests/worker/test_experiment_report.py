@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from app.jobs.config import ExperimentConfig
+from app.jobs.experiment import ExperimentConfig
 from worker.experiment_report import rewrite_report, write_report
 
 

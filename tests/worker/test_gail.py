@@ -69,7 +69,7 @@ def test_the_generators_reward_is_the_discriminators_logit_without_touching_its_
 def _venv_paying(reward: float, task: str = "full", num_envs: int = 4):
     from imitation.rewards.reward_wrapper import RewardVecEnvWrapper
 
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
     from worker.algorithms.common import make_venv
 
     config = TrainConfig(algo="ppo", task=task, n_envs=num_envs)
@@ -144,7 +144,7 @@ def test_gail_frames_the_shot_in_each_task_at_a_small_budget(paper_demos, task, 
     defaults before issue 14 framed none by 300k (their warm start alone frames them all,
     and their first GAIL round lost it); Base from 51k on this seed. The warm start alone
     frames every Full shot and no Base shot: GAIL adds the centring in Base."""
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
     from worker.algorithms import make_learner
     from worker.context import JobContext
     from worker.evaluation import evaluate, sb3_policy_callable
@@ -166,7 +166,7 @@ def test_gail_frames_the_shot_in_each_task_at_a_small_budget(paper_demos, task, 
 def test_a_resumed_gail_job_keeps_its_warm_start_and_its_ablation(paper_demos, tmp_path):
     """Killed after a checkpoint, the job resumes from it: no second warm start, the same
     ablation figures, the actuator offsets and absorbing failures still in place."""
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
     from worker.algorithms import make_learner
     from worker.algorithms.horizon import FailureIsAbsorbingVec
     from worker.context import JobContext

@@ -70,11 +70,21 @@ def corrections(library: DemoLibrary, tmp_path) -> Iterator[Corrections]:
     studio.close()
 
 
-def run_improve_job(corrections: Corrections, **config) -> tuple[Job, Policy]:
-    """Queue an improve job as the API does, run it as `dolly worker` does."""
+def run_queued(corrections: Corrections, job: Job) -> Job:
+    """Run a queued job as `dolly worker` does; the job as it ended."""
     from worker.experiments import run_any_job
     from worker.runner import Worker
 
+    worker = Worker(corrections.library.settings, worker_id="test", run_job=run_any_job)
+    try:
+        worker.run_job(worker.queue.claim("test"))
+        return worker.queue.get(job.id)
+    finally:
+        worker.close()
+
+
+def run_improve_job(corrections: Corrections, **config) -> tuple[Job, Policy]:
+    """Queue an improve job as the API does, run it as `dolly worker` does."""
     request = JobRequest(
         kind="improve",
         policy_id=corrections.parent.id,
@@ -82,13 +92,7 @@ def run_improve_job(corrections: Corrections, **config) -> tuple[Job, Policy]:
         seed=1,
         config={**TINY_IMPROVE, **config},
     )
-    job = submit_job(corrections.studio, request)
-    worker = Worker(corrections.library.settings, worker_id="test", run_job=run_any_job)
-    try:
-        worker.run_job(worker.queue.claim("test"))
-        job = worker.queue.get(job.id)
-    finally:
-        worker.close()
+    job = run_queued(corrections, submit_job(corrections.studio, request))
     assert job.status == "succeeded", job.error
     return job, corrections.studio.policies.get(job.policy_id)
 
@@ -126,6 +130,19 @@ def test_a_gail_improve_job_continues_the_parents_network_with_its_settings(corr
     assert selection["history"][0]["steps"] == 0 and selection["episodes"] == 5
     logs = [line.message for line in JobQueue(corrections.studio.db).logs(job.id, 0)]
     assert "the generator starts from the trained policy's network" in logs
+
+
+def test_an_improve_job_queued_on_takes_alone_fails_saying_why_and_registers_nothing(corrections):
+    # Queued past the studio's checks (as a script could): the worker checks it again.
+    takes = corrections.library.versions["base"]  # no intervention data: nothing corrected
+    config = {"parent_policy_id": corrections.parent.id, "dataset_version_id": takes, **TINY_IMPROVE}
+    job = run_queued(corrections, JobQueue(corrections.studio.db).submit(JobKind.improve, config))
+    assert (job.status, job.policy_id) == ("failed", None)
+    assert job.error == (
+        f"the job failed: dataset version {takes} holds no correction: no rollout of a policy that a person "
+        "took over (takes a person drove alone can be the base: config.base_dataset_version_id)"
+    )
+    assert [p.id for p in corrections.studio.policies.page(limit=10)[0]] == [corrections.parent.id]
 
 
 def test_a_rollout_gives_the_steps_the_person_drove_each_with_its_next_observation(expert_take):

@@ -34,8 +34,8 @@ def test_budgets_too_small_to_train_are_refused_with_their_minimum(api, library_
 def test_a_failure_is_one_sentence_whatever_the_exception():
     from pydantic import ValidationError
 
-    from app.jobs.config import validate_train_config
     from app.jobs.queue import failure_sentence
+    from app.jobs.train import validate_train_config
 
     with pytest.raises(ValidationError) as refused:
         validate_train_config({"algo": "ppo", "task": "base", "total_timesteps": 100})
@@ -48,7 +48,7 @@ def test_a_failure_is_one_sentence_whatever_the_exception():
 
 
 def test_progress_reports_nothing_before_training_has_a_model(tmp_path):
-    from app.jobs.config import TrainConfig
+    from app.jobs.train import TrainConfig
     from worker.algorithms.common import ProgressCallback
     from worker.context import JobContext
 

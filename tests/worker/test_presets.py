@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from app.jobs.config import TRAIN_PRESETS, ExperimentConfig, TrainConfig
-from app.jobs.submit import JobRequest, train_config
+from app.jobs.experiment import ExperimentConfig
+from app.jobs.submit import JobRequest
+from app.jobs.train import TRAIN_PRESETS, TrainConfig, train_config
 from worker.experiments import queue_runs
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"

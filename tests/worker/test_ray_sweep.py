@@ -19,7 +19,7 @@ from typing import Any
 import pytest
 
 from app.core.config import Settings
-from app.jobs.config import ExperimentConfig
+from app.jobs.experiment import ExperimentConfig
 from app.jobs.queue import JobQueue
 from app.jobs.submit import JobRequest, submit_job
 from app.library.policies import PolicyRegistry

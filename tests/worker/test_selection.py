@@ -5,7 +5,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from app.jobs.config import BCConfig, PPOConfig, SelectionConfig, TrainConfig
+from app.jobs.learners import BCConfig, PPOConfig
+from app.jobs.scoring import SelectionConfig
+from app.jobs.train import TrainConfig
 from robot.envs.vec_env import BatchedDollyInVecEnv
 from worker.algorithms.bc import make_bc
 from worker.algorithms.ppo import make_ppo

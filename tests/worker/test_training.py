@@ -71,7 +71,8 @@ def test_bc_from_expert_demos_beats_a_random_policy_by_a_clear_margin(demo_libra
     """
     import torch
 
-    from app.jobs.config import BCConfig, EvalConfig
+    from app.jobs.learners import BCConfig
+    from app.jobs.scoring import EvalConfig
     from app.studio import Studio
     from worker.algorithms.bc import make_bc, make_policy
     from worker.evaluation import evaluate, sb3_policy_callable
@@ -142,7 +143,9 @@ def test_a_shot_beyond_the_dolly_in_is_learnt_from_demos_of_it(tmp_path):
     per shot in docs/results.md ("Shots beyond dolly-in")."""
     from imitation.data.types import TrajectoryWithRew
 
-    from app.jobs.config import BCConfig, EvalConfig, TrainConfig
+    from app.jobs.learners import BCConfig
+    from app.jobs.scoring import EvalConfig
+    from app.jobs.train import TrainConfig
     from robot.evaluation import run_episode
     from robot.expert import ScriptedExpert, make_expert
     from worker.algorithms import make_learner

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.jobs.config import TrainConfig
+from app.jobs.train import TrainConfig
 from worker.algorithms.base import Learner
 from worker.context import JobContext
 

@@ -8,9 +8,8 @@ from typing import Any
 
 from stable_baselines3.common.policies import BasePolicy
 
-from app.jobs.config import TrainConfig
-from app.models import JobPhaseName
-from worker.context import JobContext
+from app.jobs.train import TrainConfig
+from worker.context import JobContext, JobPhaseName
 
 
 class Learner(abc.ABC):

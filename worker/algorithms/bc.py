@@ -12,7 +12,7 @@ from imitation.data import rollout
 from imitation.util import logger as imitation_logger
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 
-from app.jobs.config import BCConfig
+from app.jobs.learners import BCConfig
 from worker.algorithms.base import Learner
 from worker.algorithms.common import read_state
 

@@ -14,7 +14,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
-from app.jobs.config import TrainConfig
+from app.jobs.train import TrainConfig
 from worker.algorithms.selection import BestPolicySelection
 from worker.context import CHECKPOINT_STATE, JobContext
 

@@ -26,8 +26,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.policies import BasePolicy
 
-from app.jobs.config import TrainConfig
-from app.models import JobPhaseName
+from app.jobs.train import TrainConfig
 from worker.algorithms.base import Learner
 from worker.algorithms.bc import make_bc
 from worker.algorithms.common import ProgressCallback, make_venv, read_state
@@ -36,7 +35,7 @@ from worker.algorithms.horizon import FailureIsAbsorbingVec
 from worker.algorithms.perturbation import ActuatorOffsetVec
 from worker.algorithms.ppo import make_ppo
 from worker.algorithms.selection import BestPolicySelection
-from worker.context import JobContext
+from worker.context import JobContext, JobPhaseName
 
 DISC_STATS = ("disc_loss", "disc_acc", "disc_acc_expert", "disc_acc_gen", "disc_entropy")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
-from app.jobs.config import PPOConfig, rollout_steps
+from app.jobs.learners import PPOConfig, rollout_steps
 from worker.algorithms.base import SB3Learner
 
 

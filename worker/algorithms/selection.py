@@ -18,7 +18,8 @@ from typing import Any
 import torch
 from stable_baselines3.common.policies import BasePolicy
 
-from app.jobs.config import EvalConfig, TrainConfig
+from app.jobs.scoring import EvalConfig
+from app.jobs.train import TrainConfig
 
 BEST_POLICY_FILE = "best_policy.pt"
 SCORE_KEYS = ("framed_rate", "success_rate", "mean_return")

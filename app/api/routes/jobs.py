@@ -92,8 +92,9 @@ def create_job(studio: StudioDep, request: JobRequest) -> JobPublic:
     `kind` "improve" learns from a person's corrections of policy `policy_id` (HG-DAgger):
     `dataset_version` is the corrected rollouts' version, `config` holds `method` ("bc" or
     "gail"), `base_dataset_version_id` (default: the parent's own demos) and the learner's
-    settings (app.jobs.config.ImproveConfig). A GAIL fine-tune of a policy that is not
-    GAIL's or BC's, or corrections with no step a person drove, answer 422."""
+    settings (app.jobs.improve.ImproveConfig). A GAIL fine-tune of a policy that is not
+    GAIL's or BC's, or a dataset version with no takeover in it (takes alone, or rollouts
+    nobody took over), answer 422."""
     try:
         job = submit_job(studio, request)
     except ValueError as error:

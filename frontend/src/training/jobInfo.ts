@@ -1,5 +1,5 @@
 // What the table shows of a job, read from its stored config (free-form JSON in the
-// spec: app.jobs.config.TrainConfig for train jobs, a smaller dict for eval jobs).
+// spec: app.jobs.train.TrainConfig for train jobs, a smaller dict for eval jobs).
 import type { Job } from "../api/types";
 
 export interface JobInfo {
@@ -17,7 +17,7 @@ const int = (value: unknown) => (typeof value === "number" && Number.isFinite(va
 export function jobInfo(job: Pick<Job, "kind" | "config">): JobInfo {
   const c = job.config;
   if (job.kind === "improve") {
-    // app.jobs.config.ImproveConfig: its learner is `method`, its data the corrections'
+    // app.jobs.improve.ImproveConfig: its learner is `method`, its data the corrections'
     // version (the task is the parent policy's, not stored with the job).
     const method = str(c["method"]);
     return {

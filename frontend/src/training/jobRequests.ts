@@ -8,7 +8,7 @@ export const TASKS: readonly Task[] = ["base", "full"];
 
 export const ALGO_LABELS: Record<Algo, string> = { gail: "GAIL", ppo: "PPO", bc: "BC", td3: "TD3" };
 
-/** The server's presets (app.jobs.config.TRAIN_PRESETS), for the buttons' labels. */
+/** The server's presets (app.jobs.train.TRAIN_PRESETS), for the buttons' labels. */
 export const PRESET_STEPS: Record<Preset, number> = { quick: 200_000, paper: 1_000_000 };
 /** The paper reports every method over three seeds. */
 export const PAPER_SEEDS = [0, 1, 2] as const;
@@ -60,8 +60,8 @@ function integer(text: string, min: number, max: number): number | null {
   return n !== null && n >= min && n <= max ? n : null;
 }
 
-// The server's defaults the minimum depends on (app/jobs/config.py): TrainConfig.n_envs,
-// ROLLOUT_TRANSITIONS, TD3Config.learning_starts and train_freq.
+// The server's defaults the minimum depends on (app/jobs/train.py, app/jobs/learners.py):
+// TrainConfig.n_envs, ROLLOUT_TRANSITIONS, TD3Config.learning_starts and train_freq.
 const DEFAULT_N_ENVS = 8;
 const ROLLOUT_TRANSITIONS = 2048;
 const TD3_LEARNING_STARTS = 5000;
@@ -81,7 +81,7 @@ const part = (config: Record<string, unknown>, name: string): Record<string, unk
 const n = (value: number) => value.toLocaleString("en-US");
 
 /**
- * TrainConfig.min_timesteps (app/jobs/config.py), with the form's extra config: GAIL and PPO
+ * TrainConfig.min_timesteps (app/jobs/train.py), with the form's extra config: GAIL and PPO
  * train in whole PPO rollouts (n_envs x ppo.n_steps, or 2,048 transitions shared by the
  * envs); TD3 learns only after td3.learning_starts, then every td3.train_freq steps of
  * every env; BC counts epochs, so any budget does. The server checks the same (422).
