@@ -13,8 +13,13 @@ guard) and, from the route the request will reach:
   closed so that the client stops sending;
 - parses a JSON body strictly (`app.api.strict_json`): NaN, Infinity, numbers beyond a
   float or 64 bits, NUL characters and lone surrogates answer 422 naming their path;
-- refuses the same in query parameters that are numbers (non-finite, or integers beyond
-  64 bits) and NUL characters in any query parameter.
+- refuses path and query parameters not written as their type (`app.api.parameters`): an
+  integer as digits, a number as a finite decimal number, an integer within 64 bits, and
+  no NUL characters in any.
+
+Wrong types in a JSON body (`"4"` or `true` for a number, `0` for a boolean) are refused by
+the route's own validation: every request body is a `app.models.RequestModel`, validated
+strictly.
 
 The 422 handler (`answer_invalid_input`) can always answer: a value that JSON cannot
 hold (inf, nan, bytes, a lone surrogate) or that is too big to echo is replaced by a
@@ -26,28 +31,24 @@ from __future__ import annotations
 import json
 import logging
 import math
-import re
-import types
-import typing
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
 from fastapi import FastAPI, Request, params
-from fastapi.dependencies.models import Dependant
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute, RouteContext, iter_route_contexts
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel
 from starlette.datastructures import URL, Headers, QueryParams
 from starlette.responses import JSONResponse, RedirectResponse
 from starlette.routing import BaseRoute, Match, Mount
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.api.error_responses import document_error_responses
-from app.api.strict_json import INT64_MAX, INT64_MIN, NotJSONError, refusals
+from app.api.parameters import parameter_errors, parameter_kinds
+from app.api.strict_json import NotJSONError, refusals
 from app.core.config import Settings
 
 __all__ = ["InputGate", "answer_invalid_input", "document_error_responses", "install_input_validation"]
@@ -90,9 +91,11 @@ class RouteInputs:
     """Query parameters (their names as sent) that hold integers."""
     number_query: frozenset[str]
     """Query parameters that hold floats."""
+    integer_path: frozenset[str]
+    number_path: frozenset[str]
 
 
-NO_INPUTS = RouteInputs(BodyKind.none, frozenset(), frozenset())
+NO_INPUTS = RouteInputs(BodyKind.none, frozenset(), frozenset(), frozenset(), frozenset())
 
 
 def route_inputs(route: RouteContext) -> RouteInputs:
@@ -104,49 +107,9 @@ def route_inputs(route: RouteContext) -> RouteInputs:
         body = BodyKind.form
     else:
         body = BodyKind.json
-    integers, numbers = set(), set()
-    for name, annotation in _query_fields(route.dependant):
-        kinds = _number_kinds(annotation)
-        if "number" in kinds:
-            numbers.add(name)
-        elif "integer" in kinds:
-            integers.add(name)
-    return RouteInputs(body, frozenset(integers), frozenset(numbers))
-
-
-def _query_fields(dependant: Dependant) -> Iterator[tuple[str, Any]]:
-    """(name as sent, annotation) of every query parameter, those of a query model included."""
-    pending = [dependant]
-    while pending:
-        current = pending.pop()
-        pending.extend(current.dependencies)
-        for field in current.query_params:
-            annotation = field.field_info.annotation
-            model = _unwrap_annotated(annotation)
-            if isinstance(model, type) and issubclass(model, BaseModel):
-                for name, info in model.model_fields.items():
-                    yield info.alias or name, info.annotation
-            else:
-                yield field.alias, annotation
-
-
-def _unwrap_annotated(annotation: Any) -> Any:
-    while typing.get_origin(annotation) is typing.Annotated:
-        annotation = typing.get_args(annotation)[0]
-    return annotation
-
-
-def _number_kinds(annotation: Any) -> set[str]:
-    """ "number" and/or "integer" if `annotation` (or a member of a union or list of it) is one."""
-    annotation = _unwrap_annotated(annotation)
-    if annotation is float:
-        return {"number"}
-    if annotation is int:
-        return {"integer"}
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType, list, tuple, set, frozenset):
-        return set().union(*(_number_kinds(arg) for arg in typing.get_args(annotation) if arg is not Ellipsis))
-    return set()
+    integer_query, number_query = parameter_kinds(route.dependant, "query")
+    integer_path, number_path = parameter_kinds(route.dependant, "path")
+    return RouteInputs(body, integer_query, number_query, integer_path, number_path)
 
 
 # -- the middleware ----------------------------------------------------------------------
@@ -178,7 +141,7 @@ class InputGate:
             await self.app(scope, receive, send)
             return
         headers = Headers(scope=scope)
-        route, allowed = self._route(scope)
+        route, path_params, allowed = self._route(scope)
         if route is None and allowed:
             await _answer(scope, send, headers, 405, "Method Not Allowed", {"Allow": ", ".join(sorted(allowed))})
             return
@@ -190,9 +153,9 @@ class InputGate:
                 await RedirectResponse(url=str(URL(scope=twin)))(scope, _no_body, send)
             return
         inputs = route.inputs if route is not None else NO_INPUTS
-        query_errors = _query_errors(scope, inputs)
-        if query_errors:
-            await _answer(scope, send, headers, 422, query_errors)
+        parameter_errors = _parameter_errors(scope, path_params, inputs)
+        if parameter_errors:
+            await _answer(scope, send, headers, 422, parameter_errors)
             return
         exchange = _Exchange(scope, receive, send, headers, self._body_cap(inputs.body))
         if exchange.declared_length is not None and exchange.declared_length > exchange.cap:
@@ -232,23 +195,23 @@ class InputGate:
             self._entries, self._entries_of = entries, [id(route) for route in routes]
         return self._entries
 
-    def _route(self, scope: Scope) -> tuple[_Entry | None, set[str]]:
-        """The route Starlette's router will run (None if none), and the methods of the
-        routes whose path matches when none takes this method."""
+    def _route(self, scope: Scope) -> tuple[_Entry | None, dict[str, str], set[str]]:
+        """The route Starlette's router will run (None if none) and its path parameters,
+        and the methods of the routes whose path matches when none takes this method."""
         allowed: set[str] = set()
         api = _is_api_path(scope["path"])
         for entry in self._table():
             if entry.static and api:
                 continue  # the UI's files never answer for the API
-            match, _ = entry.matches(scope)
+            match, child = entry.matches(scope)
             if entry.static and match is Match.FULL and scope["method"] not in _READ:
                 allowed |= _READ
                 continue
             if match is Match.FULL:
-                return entry, set()
+                return entry, {str(k): str(v) for k, v in child.get("path_params", {}).items()}, set()
             if match is Match.PARTIAL:
                 allowed |= entry.methods
-        return None, allowed
+        return None, {}, allowed
 
     def _twin(self, scope: Scope) -> Scope | None:
         """The scope of the path with(out) a trailing slash, if a route serves that one."""
@@ -297,33 +260,10 @@ def _json_errors(body: bytes) -> list[dict[str, Any]]:
         return [{"type": "json_invalid", "loc": ["body"], "msg": f"JSON decode error: {error}", "input": {}}]
 
 
-_INTEGER = re.compile(r"\s*[+-]?\d+\s*")
-
-
-def _query_errors(scope: Scope, inputs: RouteInputs) -> list[dict[str, Any]]:
-    errors: list[dict[str, Any]] = []
-
-    def refuse(name: str, kind: str, msg: str, shown: str) -> None:
-        errors.append({"type": kind, "loc": ["query", name.replace("\x00", "\\u0000")], "msg": msg, "input": shown})
-
-    for name, value in QueryParams(scope["query_string"]).multi_items():
-        if "\x00" in name or "\x00" in value:
-            refuse(
-                name, "string_unsupported", "Input should not contain a NUL character", value.replace("\x00", "\\u0000")
-            )
-        elif name in inputs.integer_query and _INTEGER.fullmatch(value) and not INT64_MIN <= int(value) <= INT64_MAX:
-            shown = value if len(value) <= 40 else f"an integer of {len(value.strip())} digits"
-            refuse(name, "int_too_big", "Input should be an integer that fits in 64 bits", shown)
-        elif name in inputs.number_query and not _finite(value):
-            refuse(name, "finite_number", "Input should be a finite number", value[:64])
-    return errors[:MAX_ERRORS]
-
-
-def _finite(text: str) -> bool:
-    try:
-        return math.isfinite(float(text))
-    except ValueError:
-        return True  # not a number at all: the route's validation says so
+def _parameter_errors(scope: Scope, path_params: dict[str, str], inputs: RouteInputs) -> list[dict[str, Any]]:
+    query = QueryParams(scope["query_string"]).multi_items()
+    errors = parameter_errors("path", path_params.items(), inputs.integer_path, inputs.number_path)
+    return (errors + parameter_errors("query", query, inputs.integer_query, inputs.number_query))[:MAX_ERRORS]
 
 
 class _Exchange:

@@ -21,13 +21,13 @@ from enum import StrEnum
 from pathlib import Path
 from typing import NamedTuple
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 from sqlmodel import Session, col, func, select
 
 from app.core.db import Database
 from app.library.demos import ConflictError, DemoLibrary, NotFoundError
 from app.library.filters import DemoFilter
-from app.models import Dataset, DatasetPublic, DatasetVersion, Demo, DemoStatus, ShotName
+from app.models import Dataset, DatasetPublic, DatasetVersion, Demo, DemoStatus, RequestModel, ShotName
 
 MAX_DEMOS_PER_VERSION = 100_000
 
@@ -38,10 +38,8 @@ LEAVE_OUT_DOC = (
 )
 
 
-class DatasetSelection(BaseModel):
+class DatasetSelection(RequestModel):
     """Which demos a version holds: explicit ids or a filter (exactly one of them)."""
-
-    model_config = ConfigDict(extra="forbid")
 
     demo_ids: list[int] | None = Field(default=None, max_length=MAX_DEMOS_PER_VERSION)
     filter: DemoFilter | None = None
@@ -60,10 +58,8 @@ class DatasetCreate(DatasetSelection):
     note: str = Field(default="", max_length=10_000)
 
 
-class DatasetChange(BaseModel):
+class DatasetChange(RequestModel):
     """A new version: a whole new selection, or demos added to / removed from the newest."""
-
-    model_config = ConfigDict(extra="forbid")
 
     demo_ids: list[int] | None = Field(default=None, max_length=MAX_DEMOS_PER_VERSION)
     filter: DemoFilter | None = None

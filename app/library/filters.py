@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 from enum import StrEnum
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 from sqlalchemy import ColumnElement, and_, func, or_, select, true
 from sqlmodel import col
 
-from app.models import MAX_ROW_ID, Demo, DemoTagLink, ShotName, Tag
+from app.models import MAX_ROW_ID, Demo, DemoTagLink, IsoDatetime, RequestModel, ShotName, Tag, TextInJson
 
 SORT_FIELDS = (
     "created_at",
@@ -33,15 +33,16 @@ class TagMode(StrEnum):
     all = "all"
 
 
-class DemoFilter(BaseModel):
-    """Which demos: every field narrows the selection; None means 'any'."""
-
-    model_config = ConfigDict(extra="forbid")
+class DemoFilter(RequestModel):
+    """Which demos: every field narrows the selection; None means 'any'. Strict, as a
+    body's part (a dataset's filter); `GET /api/demos` reads it from the query laxly."""
 
     task: str | None = Field(default=None, pattern="^(base|full)$")
-    shot: ShotName | None = Field(default=None, description="the move: dolly_in, dolly_out, truck_left, ...")
+    shot: Annotated[ShotName, TextInJson] | None = Field(
+        default=None, description="the move: dolly_in, dolly_out, truck_left, ..."
+    )
     tag: list[str] = Field(default_factory=list, description="repeatable")
-    tag_mode: TagMode = TagMode.any
+    tag_mode: Annotated[TagMode, TextInJson] = TagMode.any
     start: str | None = None
     operator: str | None = None
     rating_min: int | None = Field(default=None, ge=1, le=5)
@@ -51,8 +52,8 @@ class DemoFilter(BaseModel):
     excluded: bool | None = None
     status: str | None = Field(default=None, pattern="^(recording|incomplete|saved)$")
     source: str | None = None
-    created_after: datetime | None = None
-    created_before: datetime | None = None
+    created_after: IsoDatetime | None = Field(default=None, description="an ISO 8601 date or date and time")
+    created_before: IsoDatetime | None = Field(default=None, description="an ISO 8601 date or date and time")
     corrected: bool | None = Field(
         default=None,
         description="true: policy rollouts the person took over at least once; false: every other demo",

@@ -88,6 +88,42 @@ def test_an_input_that_cannot_be_echoed_is_described_not_a_500(client):
     assert response.json()["detail"][0]["input"] == "3 bytes"
 
 
+# -- wrong types: no string read as a number, no boolean as a number, no number as a boolean
+
+
+def test_wrongly_typed_fields_answer_422_and_change_nothing(client, add_demo):
+    """The cases a tester found: each was read as another type (true as 1, "4" as 4, 0 as false)."""
+    demo = add_demo(rating=2)
+    for body, loc in (
+        ({"rating": True}, ["rating"]),
+        ({"rating": "4"}, ["rating"]),
+        ({"excluded": 0}, ["excluded"]),
+        ({"tags": [4]}, ["tags", 0]),
+    ):
+        assert_refused(client.patch(f"/api/demos/{demo.id}", json=body), 422, ["body", *loc])
+    assert_refused(client.post("/api/demos/bulk/exclude", json={"ids": [demo.id], "excluded": 0}), 422)
+    assert_refused(client.post("/api/demos/bulk/exclude", json={"ids": [str(demo.id)]}), 422, ["body", "ids", 0])
+    assert_refused(client.put("/api/viewer/playback", json={"demo_ids": ["1"]}), 422, ["body", "demo_ids", 0])
+    assert_refused(client.post("/api/robots", json={"name": "r", "backend": "twin", "x": 1}), 422)
+    after = client.get(f"/api/demos/{demo.id}").json()
+    assert (after["rating"], after["excluded"], after["tags"]) == (2, False, [])
+    # What JSON writes as text still reads: an enum's value, a float given as an integer.
+    assert client.post("/api/robots", json={"name": "r", "backend": "ros2"}).status_code == 201
+    assert client.patch(f"/api/demos/{demo.id}", json={"rating": 5, "excluded": True}).json()["rating"] == 5
+
+
+def test_numbers_and_times_in_the_url_are_written_as_such(client, add_demo):
+    demo = add_demo()
+    for path in (f"/api/demos/{demo.id}.0", f"/api/demos/{demo.id}_0", "/api/demos/true"):
+        assert_refused(client.get(path), 422, ["path", "demo_id"])
+    for query, name in (("limit=1.0", "limit"), ("limit=true", "limit"), ("created_before=0.5", "created_before")):
+        assert_refused(client.get(f"/api/demos?{query}"), 422, ["query", name])
+    assert_refused(client.get("/api/demos?created_after=1700000000"), 422, ["query", "created_after"])
+    assert client.get(f"/api/demos/{demo.id}").status_code == 200
+    found = client.get("/api/demos?created_after=2000-01-01&created_before=2999-01-01T00:00:00Z&limit=5").json()
+    assert found["total"] == 1
+
+
 # -- nulls in fields that are not nullable ------------------------------------------------
 
 

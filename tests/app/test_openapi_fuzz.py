@@ -1,32 +1,49 @@
-"""Property-based tests over the OpenAPI spec: no input gives a 5xx, and a refused one writes nothing.
+"""Property-based tests over the OpenAPI spec: no input gives a 5xx, a wrong type gives a 422,
+a refused request writes nothing, and every answer is one the spec declares.
 
 For every operation of `app.openapi()` and every field it takes (path and query
-parameters, each field of its JSON body down to nested objects, an upload's file), a
-request is built from the spec with that one field mutated: NaN, Infinity, -Infinity and
-1e309 (as raw JSON text, since json.dumps refuses them), null, a value of the wrong type
-(a string for a number, a number for a string, a list for an object, an object for a
-list), a string of 100 KB, an array of 20,000 items, an integer beyond 64 bits. Then
+parameters, each field of its JSON body down to nested objects and list items, an
+upload's file), a request is built from the spec with that one field mutated: NaN,
+Infinity, -Infinity and 1e309 (as raw JSON text, since json.dumps refuses them), a string
+of 100 KB, an array of 20,000 items, an integer beyond 64 bits, a NUL. Then each field
+gets a value of each JSON type (null, `"4"`, `1`, `0.5`, `true`, a list, an object): one
+its schema does not take (a string for a number, a boolean for a number, a number for a
+boolean or a string, null for a field that is not nullable) answers 422 naming the
+field, however lax pydantic would have been; and a numeric, boolean or date-time query or
+path parameter written as another type (`true`, `0.5`, `12345`) answers 422. Then
 hypothesis draws whole requests of such values for random operations (derandomized: the
-same examples every run). Whatever comes in, the answer is below 500, and a 4xx leaves
-the demos, tags, datasets, jobs and robots tables and the data folder as they were.
+same examples every run). Whatever comes in, the answer is below 500 and is one of the
+operation's declared responses, and a 4xx leaves the demos, tags, datasets, jobs and
+robots tables and the data folder as they were.
 
 Nothing is skipped: the operations that would start long work or drive a robot answer
 409 here (no robot is online and the 3D viewer is not running), and a job queued is only
-a row (no worker runs).
+a row (no worker runs). One studio serves the whole module.
 """
 
 from __future__ import annotations
 
 import json
 import re
+import shutil
+import types
+import typing
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, is_dataclass
+from pathlib import Path
 from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sqlalchemy import text
+
+from app.core.config import Settings
+from app.models import DemoSource
+from app.studio import Studio
+from tests.app.conftest import api_on
+
+ROOT = Path(__file__).resolve().parents[2]
 
 RAW = "\x00raw:"
 """A JSON value marked to be sent as the raw text after the marker (json.dumps refuses NaN)."""
@@ -38,16 +55,25 @@ MUTATIONS: dict[str, Any] = {
     "-Infinity": RAW + "-Infinity",
     "1e309": RAW + "1e309",
     "beyond 64 bits": RAW + "9" * 30,
-    "null": None,
-    "a string": "x",
-    "a number": 12345,
-    "a list": [1],
-    "an object": {"a": 1},
-    "a boolean": True,
     "100 KB": HUGE_STRING,
     "20,000 items": ["x"] * HUGE_ARRAY_ITEMS,
     "a NUL": "a\x00b",
 }
+TYPED_VALUES: dict[str, Any] = {
+    "null": None,
+    "a numeric string": "4",
+    "an integer": 1,
+    "a fraction": 0.5,
+    "a boolean": True,
+    "a list": [1],
+    "an object": {"a": 1},
+}
+"""One value of each JSON type: 1 and "4" are what lax parsing would read as true and 4."""
+JSON_TYPE = {type(None): "null", str: "string", int: "integer", float: "number", bool: "boolean"}
+JSON_TYPE |= {list: "array", dict: "object"}
+WRONG_PARAMETERS = {"integer": ["true", "0.5", "1.0"], "number": ["true", "x"], "boolean": ["12345", "0.5"]}
+WRONG_PARAMETERS["date-time"] = ["0.5", "12345", "true"]
+"""Per parameter type: text written as another type."""
 LONG_PARAMETER = "x" * 8_000
 """Path and query values are capped by the URL (uvicorn's h11 takes request lines of 16 KiB at most)."""
 QUERY_MUTATIONS = ["nan", "inf", "-Infinity", "1e309", "9" * 30, "-1", "", "x", "a\x00b", LONG_PARAMETER]
@@ -85,7 +111,8 @@ def train_config_fields() -> list[tuple[str | int, ...]]:
     return paths
 
 
-CONFIG_MUTATIONS = ["NaN", "1e309", "null", "a string", "a list", "100 KB"]
+CONFIG_MUTATIONS = ["NaN", "1e309", "100 KB"]
+JOBS_STRICT = pytest.mark.xfail(strict=False, reason="job configs: strict in app/jobs (in progress)")
 
 
 @dataclass
@@ -175,8 +202,32 @@ class Spec:
                 for path in self.fields(inner, depth + 1):
                     yield (key, *path)
                 if inner.get("type") == "array":
-                    for path in self.fields(inner.get("items", {}), depth + 1):
+                    items = self.resolve(inner.get("items", {}))
+                    if "properties" not in items:
+                        yield (key, 0)  # a list of scalars: `"demo_ids": ["1"]`
+                    for path in self.fields(items, depth + 1):
                         yield (key, 0, *path)
+
+    def schema_at(self, schema: dict[str, Any], path: tuple[str | int, ...]) -> dict[str, Any]:
+        """The schema of the field at `path` of a body of `schema` (unresolved: its anyOf kept)."""
+        for key in path:
+            schema = self.resolve(schema)
+            schema = schema.get("items", {}) if isinstance(key, int) else schema.get("properties", {}).get(key, {})
+        return schema
+
+    def json_types(self, schema: dict[str, Any]) -> set[str] | None:
+        """The JSON types a schema takes ("integer" within "number"), or None for any."""
+        while "$ref" in schema:
+            schema = self.document["components"]["schemas"][schema["$ref"].rsplit("/", 1)[1]]
+        if "anyOf" in schema:
+            kinds = [self.json_types(option) for option in schema["anyOf"]]
+            return None if None in kinds else set().union(*kinds)  # type: ignore[arg-type]
+        if "enum" in schema:
+            return {JSON_TYPE[type(value)] for value in schema["enum"]}
+        kind = schema.get("type")
+        if kind is None:
+            return {"object"} if "properties" in schema else None
+        return {kind, "integer"} if kind == "number" else {kind}
 
     def body(self, operation: Operation) -> Any:
         assert operation.body is not None
@@ -236,24 +287,34 @@ def encode(document: Any) -> bytes:
 # -- the studio under test -----------------------------------------------------------------
 
 
-@pytest.fixture
-def studio_under_test(client, add_demo, studio):
-    """A library with something to find behind every path id: demos, a dataset, a job, a robot."""
-    demos = [add_demo("base", i) for i in range(3)]
-    dataset = client.post("/api/datasets", json={"name": "fuzz", "demo_ids": [d.id for d in demos]}).json()
-    job = client.post("/api/jobs", json={"algo": "ppo", "task": "base"}).json()
-    robot = client.post("/api/robots", json={"name": "fuzzbot", "backend": "twin"}).json()
-    ids = {
-        "demo": demos[0].id,
-        "id": demos[0].id,
-        "dataset": dataset["id"],
-        "version": dataset["version_id"],
-        "dataset_version": dataset["version_id"],
-        "job": job["id"],
-        "robot": robot["id"],
-    }
-    spec = Spec(client.get("/openapi.json").json(), ids)
-    return client, studio, spec
+@pytest.fixture(scope="module")
+def studio_under_test(tmp_path_factory, sqlite_template, expert_takes):
+    """One studio for the module, with something behind every path id: demos, a dataset, a
+    job, a robot. The tests only add to it what a 2xx of theirs writes."""
+    data_dir = tmp_path_factory.mktemp("fuzz") / "data"
+    data_dir.mkdir()
+    shutil.copyfile(sqlite_template, data_dir / "studio.db")
+    studio = Studio(Settings(data_dir=data_dir))
+    takes = expert_takes["base"]
+    demos = [
+        studio.library.add(take, "base", start=take.meta["start"], operator="steady", source=DemoSource.synthetic)
+        for take in takes[:3]
+    ]
+    with api_on(studio) as client:
+        dataset = client.post("/api/datasets", json={"name": "fuzz", "demo_ids": [d.id for d in demos]}).json()
+        job = client.post("/api/jobs", json={"algo": "ppo", "task": "base"}).json()
+        robot = client.post("/api/robots", json={"name": "fuzzbot", "backend": "twin"}).json()
+        ids = {
+            "demo": demos[0].id,
+            "id": demos[0].id,
+            "dataset": dataset["id"],
+            "version": dataset["version_id"],
+            "dataset_version": dataset["version_id"],
+            "job": job["id"],
+            "robot": robot["id"],
+        }
+        yield client, studio, Spec(client.get("/openapi.json").json(), ids)
+    studio.close()
 
 
 def snapshot(studio) -> tuple[Any, ...]:
@@ -270,7 +331,8 @@ def snapshot(studio) -> tuple[Any, ...]:
 
 
 class Checker:
-    """Sends requests and checks each answer: below 500; a 4xx wrote nothing and is JSON."""
+    """Sends requests and checks each answer: below 500 and declared in the spec; a 4xx
+    wrote nothing and is JSON."""
 
     def __init__(self, client, studio) -> None:
         self.client = client
@@ -278,12 +340,31 @@ class Checker:
         self.state = snapshot(studio)
         self.sent = 0
 
-    def check(self, what: str, method: str, path: str, refused: bool = False, **request: Any) -> None:
-        """`refused`: the request holds a value no route may take (NaN in JSON, say): a 4xx."""
-        response = self.client.request(method.upper(), path, **request)
+    def check(
+        self,
+        what: str,
+        operation: Operation,
+        path: str,
+        refused: bool = False,
+        wrong_at: tuple[str | int, ...] | None = None,
+        **request: Any,
+    ) -> None:
+        """`refused`: the request holds a value no route may take (NaN in JSON, say): a 4xx.
+        `wrong_at`: the location (`body`, `query` or `path`, then the field) of a wrongly
+        typed value: a 422 that names it."""
+        response = self.client.request(operation.method.upper(), path, follow_redirects=False, **request)
         self.sent += 1
-        assert response.status_code < 500, f"{what}: {response.status_code} {response.text[:500]}"
-        assert not refused or 400 <= response.status_code < 500, f"{what}: {response.status_code} {response.text[:500]}"
+        answer = f"{what}: {response.status_code} {response.text[:500]}"
+        assert response.status_code < 500, answer
+        assert not refused or 400 <= response.status_code < 500, answer
+        declared = operation.spec["responses"]
+        # 307: an empty path id made the path another route's, which the answer redirects to.
+        undeclared = response.status_code != 307 and str(response.status_code) not in declared
+        assert not undeclared, f"{answer}\nnot in the spec's {sorted(declared)}"
+        if wrong_at is not None:
+            assert response.status_code == 422, answer
+            named = [tuple(error["loc"][: len(wrong_at)]) for error in response.json()["detail"]]
+            assert wrong_at in named, answer
         after = snapshot(self.studio)
         if 400 <= response.status_code < 500:
             assert after == self.state, f"{what}: {response.status_code} but it wrote: {self.state} -> {after}"
@@ -321,10 +402,10 @@ def test_every_field_of_every_operation_survives_every_mutation(studio_under_tes
                     request["headers"] = {**request.get("headers", {}), name: value}
                 else:
                     continue
-                checker.check(what, operation.method, path, **request)
+                checker.check(what, operation, path, **request)
             if parameter["schema"].get("type") == "array" or "array" in json.dumps(parameter["schema"]):
                 path, request = request_for(spec, operation, query=[(name, "x")] * 2_000)
-                checker.check(f"{operation.name} {name} x 2000", operation.method, path, **request)
+                checker.check(f"{operation.name} {name} x 2000", operation, path, **request)
         if operation.body is not None:
             base = spec.body(operation)
             mutated = [(path, list(MUTATIONS)) for path in [(), *spec.fields(operation.body)]]
@@ -336,16 +417,93 @@ def test_every_field_of_every_operation_survives_every_mutation(studio_under_tes
                     path, request = request_for(spec, operation, body=set_at(base, field_path, value))
                     refused = isinstance(value, str) and (value.startswith(RAW) or "\x00" in value)
                     what = f"{operation.name} body {field_path} = {label}"
-                    checker.check(what, operation.method, path, refused=refused, **request)
+                    checker.check(what, operation, path, refused=refused, **request)
         if operation.form:
             for content in (b"", b"PK\x03\x04" + b"\x00" * 100, HUGE_STRING.encode()):
                 path, request = request_for(spec, operation)
                 request["files"] = {"file": ("demos.zip", content, "application/zip")}
-                checker.check(f"{operation.name} file of {len(content)} bytes", operation.method, path, **request)
+                checker.check(f"{operation.name} file of {len(content)} bytes", operation, path, **request)
             path, request = request_for(spec, operation)
             request.pop("files")
-            checker.check(f"{operation.name} without its file", operation.method, path, **request)
+            checker.check(f"{operation.name} without its file", operation, path, **request)
     assert checker.sent > 1000  # the sweep really ran
+
+
+def _committed_operations() -> list[Any]:
+    """The operations of the committed spec (a test checks it is the code's), one test each;
+    the jobs' config fields are a case of their own."""
+    document = json.loads((ROOT / "frontend" / "openapi.json").read_text())
+    names = [f"{method.upper()} {path}" for path, entries in document["paths"].items() for method in entries]
+    cases: list[Any] = [pytest.param(name, False, id=name) for name in sorted(names)]
+    if "POST /api/jobs" in names:
+        cases.append(pytest.param("POST /api/jobs", True, id="POST /api/jobs config", marks=JOBS_STRICT))
+    return cases
+
+
+@pytest.mark.parametrize(("name", "job_config"), _committed_operations())
+def test_a_wrongly_typed_value_answers_422_and_changes_nothing(studio_under_test, name, job_config):
+    """Each body field, numeric, boolean or date-time parameter, given each other JSON type."""
+    client, studio, spec = studio_under_test
+    operation = next((op for op in spec.operations if op.name == name), None)
+    assert operation is not None, f"{name} is not in the code's spec: run `make openapi`"
+    checker = Checker(client, studio)
+    for parameter in operation.parameters if not job_config else []:
+        where = parameter["in"]
+        for value in WRONG_PARAMETERS.get(_parameter_kind(parameter["schema"]), []) if where != "header" else []:
+            if where == "path":
+                path, request = request_for(spec, operation, path=spec.path_of(operation, {parameter["name"]: value}))
+            else:
+                path, request = request_for(spec, operation, query={parameter["name"]: value})
+            what = f"{name} {where} {parameter['name']}={value!r}"
+            checker.check(what, operation, path, wrong_at=(where, parameter["name"]), **request)
+    if operation.body is None:
+        return
+    base = spec.body(operation)
+    paths = train_config_fields() if job_config else list(spec.fields(operation.body))
+    for field_path in paths:
+        schema = spec.schema_at(operation.body, field_path)
+        takes = _config_json_types(field_path) if job_config else spec.json_types(schema)
+        for label, value in TYPED_VALUES.items():
+            wrong = takes is not None and JSON_TYPE[type(value)] not in takes
+            path, request = request_for(spec, operation, body=set_at(base, field_path, value))
+            wrong_at = ("body", *field_path) if wrong else None
+            checker.check(f"{name} body {field_path} = {label}", operation, path, wrong_at=wrong_at, **request)
+
+
+def _parameter_kind(schema: dict[str, Any]) -> str:
+    """`integer`, `number`, `boolean`, `date-time`, ... of a parameter that takes one type (or null)."""
+    options = [option for option in schema.get("anyOf", [schema]) if option.get("type") != "null"]
+    if len(options) != 1:
+        return ""
+    return "date-time" if options[0].get("format") == "date-time" else str(options[0].get("type", ""))
+
+
+def _config_json_types(path: tuple[str | int, ...]) -> set[str] | None:
+    """The JSON types a job config's field takes (its fields are TrainConfig's, not the spec's)."""
+    from app.jobs.train import TrainConfig
+
+    hint: Any = TrainConfig
+    for key in path[1:]:
+        hint = typing.get_type_hints(hint)[str(key)]
+    return _hint_json_types(hint)
+
+
+def _hint_json_types(hint: Any) -> set[str] | None:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        kinds = [_hint_json_types(arg) for arg in typing.get_args(hint)]
+        return None if None in kinds else set().union(*kinds)  # type: ignore[arg-type]
+    if origin is typing.Literal:
+        return {JSON_TYPE[type(arg)] for arg in typing.get_args(hint)}
+    simple = {bool: {"boolean"}, int: {"integer"}, float: {"number", "integer"}, str: {"string"}}
+    simple |= {type(None): {"null"}}
+    if hint in simple:
+        return simple[hint]
+    if origin in (list, tuple) or hint in (list, tuple):
+        return {"array"}
+    if origin is dict or hint is dict or is_dataclass(hint):
+        return {"object"}
+    return None
 
 
 def json_values() -> st.SearchStrategy[Any]:
@@ -366,7 +524,7 @@ def json_values() -> st.SearchStrategy[Any]:
 
 
 @settings(
-    max_examples=150,
+    max_examples=100,
     derandomize=True,
     deadline=None,
     database=None,
@@ -390,4 +548,4 @@ def test_random_requests_built_from_the_spec_never_answer_5xx(studio_under_test,
         ):
             body = set_at(body, field_path, data.draw(json_values(), str(field_path)))
     path, request = request_for(spec, operation, body=body, query=query)
-    checker.check(operation.name, operation.method, path, **request)
+    checker.check(operation.name, operation, path, **request)

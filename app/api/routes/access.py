@@ -12,11 +12,18 @@ from datetime import datetime
 from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Path, Response, status
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field, StringConstraints
 
 from app.api.deps import AdminOnly, PrincipalDep, StudioDep
-from app.models import utc_now
-from app.security.accounts import TOKEN_DEFAULT_DAYS, TOKEN_MAX_DAYS, AccountError, token_active
+from app.api.error_responses import conflict
+from app.models import RequestModel, TextInJson, utc_now
+from app.security.accounts import (
+    PASSWORD_MIN_LENGTH,
+    TOKEN_DEFAULT_DAYS,
+    TOKEN_MAX_DAYS,
+    AccountError,
+    token_active,
+)
 from app.security.models import NAME_MAX_LENGTH, ApiToken, User
 from app.security.passwords import MAX_LENGTH as PASSWORD_MAX_LENGTH
 from app.security.principal import Role
@@ -24,18 +31,15 @@ from app.security.principal import Role
 router = APIRouter(tags=["access"], dependencies=[AdminOnly])
 
 RowId = Annotated[int, Path(ge=1, le=2**31 - 1)]
-Name = Annotated[str, Field(min_length=1, max_length=NAME_MAX_LENGTH)]
-Password = Annotated[str, Field(min_length=1, max_length=PASSWORD_MAX_LENGTH)]
+Name = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=NAME_MAX_LENGTH)]
+"""1 to 64 characters once stripped (and printable: `app.security.accounts.check_name` says so)."""
+Password = Annotated[str, Field(min_length=PASSWORD_MIN_LENGTH, max_length=PASSWORD_MAX_LENGTH)]
 
 
-class _Request(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-
-class TokenCreate(_Request):
+class TokenCreate(RequestModel):
     name: Name
     """What the token is for (`ci`, `nightly-export`)."""
-    role: Role = Role.operator
+    role: Annotated[Role, TextInJson] = Role.operator
     expires_in_days: float = Field(default=TOKEN_DEFAULT_DAYS, gt=0, le=TOKEN_MAX_DAYS, allow_inf_nan=False)
 
 
@@ -64,17 +68,17 @@ class TokenList(BaseModel):
     total: int
 
 
-class UserCreate(_Request):
+class UserCreate(RequestModel):
     name: Name
     password: Password
-    role: Role = Role.viewer
+    role: Annotated[Role, TextInJson] = Role.viewer
 
 
-class UserUpdate(_Request):
+class UserUpdate(RequestModel):
     """Only what is given changes; a new password or disabling signs the user out everywhere."""
 
     # Unset: unchanged. The default is never validated, but an explicit null is (and refused).
-    role: Role = Field(default=None)  # type: ignore[assignment]
+    role: Annotated[Role, TextInJson] = Field(default=None)  # type: ignore[assignment]
     password: Password = Field(default=None)  # type: ignore[assignment]
     disabled: bool = Field(default=None)  # type: ignore[assignment]
 
@@ -144,7 +148,12 @@ async def list_users(studio: StudioDep) -> UserList:
     return UserList(items=[_user_public(user) for user in users], total=len(users))
 
 
-@router.post("/users", response_model=UserPublic, status_code=status.HTTP_201_CREATED, responses={409: {}})
+@router.post(
+    "/users",
+    response_model=UserPublic,
+    status_code=status.HTTP_201_CREATED,
+    responses=conflict("a user of that name exists already."),
+)
 async def create_user(studio: StudioDep, body: UserCreate) -> UserPublic:
     try:
         user = await asyncio.to_thread(studio.accounts.create_user, body.name, body.password, body.role)
@@ -153,7 +162,11 @@ async def create_user(studio: StudioDep, body: UserCreate) -> UserPublic:
     return _user_public(user)
 
 
-@router.patch("/users/{user_id}", response_model=UserPublic, responses={409: {}})
+@router.patch(
+    "/users/{user_id}",
+    response_model=UserPublic,
+    responses=conflict("the change would leave the studio with no admin (the last admin's role, or disabling them)."),
+)
 async def update_user(studio: StudioDep, user_id: RowId, body: UserUpdate) -> UserPublic:
     """Change a user's role, password or disabled state (409 for the last admin's role)."""
     given = body.model_fields_set
@@ -170,7 +183,11 @@ async def update_user(studio: StudioDep, user_id: RowId, body: UserUpdate) -> Us
     return _user_public(user)
 
 
-@router.delete("/users/{user_id}", status_code=status.HTTP_204_NO_CONTENT, responses={409: {}})
+@router.delete(
+    "/users/{user_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    responses=conflict("the user is the last admin."),
+)
 async def delete_user(studio: StudioDep, user_id: RowId) -> Response:
     """Delete a user and their sessions (409 for the last admin)."""
     await asyncio.to_thread(studio.accounts.delete_user, user_id)

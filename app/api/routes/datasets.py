@@ -63,7 +63,11 @@ def get_dataset(studio: StudioDep, dataset_id: DatasetId) -> DatasetPublic:
     return studio.datasets.public(dataset_id)
 
 
-@router.patch("/{dataset_id}", response_model=DatasetWithSelection, responses=UNUSABLE_DEMOS)
+@router.patch(
+    "/{dataset_id}",
+    response_model=DatasetWithSelection,
+    responses=UNUSABLE_DEMOS | not_found("the dataset does not exist, or a demo id names no demo."),
+)
 def change_dataset(studio: StudioDep, dataset_id: DatasetId, request: DatasetChange) -> DatasetWithSelection:
     """Every change makes a new immutable version; older versions stay as they were."""
     return studio.datasets.answer(studio.datasets.change_reporting(dataset_id, request))

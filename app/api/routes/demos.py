@@ -7,7 +7,7 @@ from typing import Annotated, Any
 import numpy as np
 from fastapi import APIRouter, File, HTTPException, Path, Query, UploadFile, status
 from fastapi.responses import FileResponse, Response
-from pydantic import BaseModel, Field, StringConstraints
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 from app.api.camera_paths import (
     FORMAT_DESCRIPTION,
@@ -43,7 +43,11 @@ MAX_SERIES_POINTS = 500
 
 
 class DemoQuery(DemoFilter):
-    """The library's filters plus sort and pagination."""
+    """The library's filters plus sort and pagination, read from the query string: text,
+    so read laxly (`rating_min=4`, `success=true`); `app.api.parameters` refuses numbers
+    not written as numbers, and `IsoDatetime` a time written as one."""
+
+    model_config = ConfigDict(strict=False)
 
     sort: str = Field(
         default="-created_at",

@@ -154,7 +154,9 @@ def get_model(studio: StudioDep, policy_id: PolicyId) -> Response:
 @router.get(
     "/{policy_id}/camera",
     response_class=Response,
-    responses=camera_path_responses("the rollout's steps lack the robot's pose."),
+    responses=camera_path_responses(
+        "the policy's ONNX file cannot run in the simulator, or the rollout's steps lack the robot's pose."
+    ),
 )
 def get_camera_path(
     studio: StudioDep,

@@ -18,15 +18,15 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Header, HTTPException, Path, Response, status
 from fastapi.responses import FileResponse
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+from pydantic import BaseModel, Field, StringConstraints
 
 from app.api.deps import AdminOnly, HubDep, bearer_token
-from app.api.error_responses import conflict
+from app.api.error_responses import conflict, not_found
 from app.api.routes.runs import RunPublic, public_run
 from app.api.stored_files import stored_file_response
 from app.core.storage import StorageKeyError
 from app.library.policies import PolicyNotFoundError
-from app.models import Robot, RobotBackend
+from app.models import RequestModel, Robot, RobotBackend, TextInJson
 from app.robots.campaign import DEFAULT_RANDOM_RUNS, DEFAULT_RUNS_PER_START, Campaign, CampaignPlan
 from app.robots.hub import RobotHub
 from app.robots.registry import RobotNotFoundError
@@ -39,13 +39,9 @@ RobotId = Annotated[int, Path(ge=1, le=2**31 - 1, description="a robot's id")]
 RobotName = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=64)]
 
 
-class _Request(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-
-class RobotCreate(_Request):
+class RobotCreate(RequestModel):
     name: RobotName
-    backend: RobotBackend
+    backend: Annotated[RobotBackend, TextInJson]
     """`twin` (the simulated robot) or `ros2` (a real ROSbot)."""
 
 
@@ -87,14 +83,14 @@ class RobotList(BaseModel):
     total: int
 
 
-class DeployRequest(_Request):
+class DeployRequest(RequestModel):
     policy_id: int = Field(ge=1, le=2**31 - 1)
     force: bool = False
     """Deploy even a policy that is not ready (PolicyPublic.ready: not evaluated, or framing
     under 90% of its evaluation shots); without it such a policy is refused with 409."""
 
 
-class RunCreate(_Request):
+class RunCreate(RequestModel):
     start: p.StartName = "P3"
     """P1..P5, left, centre, right, random, or here (a real robot where it stands: no sim twin)."""
     seed: int | None = Field(default=None, ge=0, le=2**31 - 1)
@@ -104,7 +100,7 @@ class RunCreate(_Request):
     frame_hz: float = Field(default=10.0, ge=0, le=30)
 
 
-class EStopRequest(_Request):
+class EStopRequest(RequestModel):
     reason: str = Field(default="", max_length=500)
 
 
@@ -115,7 +111,7 @@ class EStopResult(BaseModel):
     """The run in progress when the estop was sent."""
 
 
-class CampaignCreate(_Request):
+class CampaignCreate(RequestModel):
     runs_per_start: int = Field(default=DEFAULT_RUNS_PER_START, ge=0, le=100)
     """Runs from each of P1 (left), P3 (centre) and P5 (right)."""
     random_runs: int = Field(default=DEFAULT_RANDOM_RUNS, ge=0, le=1000)
@@ -184,7 +180,13 @@ def _campaign(campaign: Campaign) -> CampaignPublic:
 # -- robots ------------------------------------------------------------------------------
 
 
-@router.post("", response_model=RobotCreated, status_code=status.HTTP_201_CREATED, dependencies=[AdminOnly])
+@router.post(
+    "",
+    response_model=RobotCreated,
+    status_code=status.HTTP_201_CREATED,
+    dependencies=[AdminOnly],
+    responses=conflict("a robot of that name exists already (nothing is made)."),
+)
 async def create_robot(hub: HubDep, request: RobotCreate) -> RobotCreated:
     """Register a robot; the answer holds its token, shown this once. 409 on a taken name."""
     robot, token = await asyncio.to_thread(hub.registry.create, request.name, request.backend)
@@ -281,7 +283,8 @@ async def get_deployed_contract(hub: HubDep, robot_id: RobotId, authorization: A
     response_model=RobotPublic,
     status_code=status.HTTP_202_ACCEPTED,
     dependencies=[AdminOnly],
-    responses=conflict(
+    responses=not_found("the policy does not exist.")
+    | conflict(
         "the robot is offline or busy, does not run the policy's task or control rate, or the policy is not "
         "ready (PolicyPublic.readiness says why) and `force` is not true. Nothing is sent to the robot."
     ),
@@ -298,7 +301,16 @@ async def deploy(hub: HubDep, robot_id: RobotId, request: DeployRequest) -> Robo
     return _public(hub, robot)
 
 
-@router.post("/{robot_id}/run", response_model=RunPublic, status_code=status.HTTP_201_CREATED, dependencies=[AdminOnly])
+@router.post(
+    "/{robot_id}/run",
+    response_model=RunPublic,
+    status_code=status.HTTP_201_CREATED,
+    dependencies=[AdminOnly],
+    responses=conflict(
+        "the robot is offline, has no policy ready, has a run or a sim-to-real campaign in progress, does not "
+        "offer the start, or the sim twin cannot run its policy. Nothing is sent to the robot."
+    ),
+)
 async def start_run(hub: HubDep, robot_id: RobotId, request: RunCreate) -> RunPublic:
     """Run the deployed policy once. 409 when the robot is offline, has no policy ready,
     or a run (or a campaign) is in progress."""
@@ -315,7 +327,12 @@ async def start_run(hub: HubDep, robot_id: RobotId, request: RunCreate) -> RunPu
     return public_run(run, None)
 
 
-@router.post("/{robot_id}/estop", response_model=EStopResult, status_code=status.HTTP_202_ACCEPTED)
+@router.post(
+    "/{robot_id}/estop",
+    response_model=EStopResult,
+    status_code=status.HTTP_202_ACCEPTED,
+    responses=conflict("the robot is not connected: nothing to stop (a campaign of it is cancelled all the same)."),
+)
 async def estop(hub: HubDep, robot_id: RobotId, request: EStopRequest | None = None) -> EStopResult:
     """Stop the robot now (with or without a run) and cancel its campaign. The message is
     sent before anything else is looked up; 409 when the robot is not connected."""
@@ -334,6 +351,10 @@ async def estop(hub: HubDep, robot_id: RobotId, request: EStopRequest | None = N
     response_model=CampaignPublic,
     status_code=status.HTTP_202_ACCEPTED,
     dependencies=[AdminOnly],
+    responses=conflict(
+        "the robot is offline, has no policy ready, has a run or a campaign in progress, or does not offer the "
+        "campaign's starts. Nothing is sent to the robot."
+    ),
 )
 async def start_campaign(hub: HubDep, robot_id: RobotId, request: CampaignCreate | None = None) -> CampaignPublic:
     """Run the paper's sim-to-real evaluation on the robot: `runs_per_start` runs from
@@ -359,14 +380,23 @@ def _campaign_of(hub: RobotHub, robot_id: int) -> Campaign:
     return campaign
 
 
-@router.get("/{robot_id}/sim2real", response_model=CampaignPublic)
+@router.get(
+    "/{robot_id}/sim2real",
+    response_model=CampaignPublic,
+    responses=not_found("the robot does not exist, or has run no campaign since the studio started."),
+)
 async def get_campaign(hub: HubDep, robot_id: RobotId) -> CampaignPublic:
     """The robot's newest campaign's progress (the tables: GET /api/policies/{id}/sim2real)."""
     await asyncio.to_thread(hub.registry.get, robot_id)
     return _campaign(_campaign_of(hub, robot_id))
 
 
-@router.delete("/{robot_id}/sim2real", response_model=CampaignPublic, dependencies=[AdminOnly])
+@router.delete(
+    "/{robot_id}/sim2real",
+    response_model=CampaignPublic,
+    dependencies=[AdminOnly],
+    responses=conflict("the campaign has ended already (finished, cancelled or failed)."),
+)
 async def cancel_campaign(hub: HubDep, robot_id: RobotId) -> CampaignPublic:
     """Cancel the running campaign: its run in progress is stopped (estop), no other starts."""
     await asyncio.to_thread(hub.registry.get, robot_id)

@@ -13,11 +13,12 @@ import asyncio
 from typing import TYPE_CHECKING, Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, status
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from app.api.deps import HubDep, StudioDep
 from app.api.error_responses import conflict, not_found
-from app.models import MAX_ROW_ID, RowId
+from app.models import MAX_ROW_ID, RequestModel, RowId
+from robot.starts import START_SPECS
 
 if TYPE_CHECKING:
     from app.models import Policy
@@ -28,6 +29,10 @@ if TYPE_CHECKING:
     from robot.evaluation import EpisodeResult, EpisodeTrace
 
 router = APIRouter(prefix="/viewer", tags=["viewer"])
+
+
+StartSpec = Annotated[str, Field(pattern="^(" + "|".join(START_SPECS) + ")$")]
+"""Where a rollout starts: P1..P5, left, centre, right, the diversity levels, or random."""
 
 
 class TrackSummary(BaseModel):
@@ -52,13 +57,9 @@ class ViewerInfo(BaseModel):
     """What the view shows and plays now, in the order of the Playback panel."""
 
 
-class RolloutRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
+class RolloutRequest(RequestModel):
     policy_id: int = Field(ge=1, le=MAX_ROW_ID)
-    starts: list[Annotated[str, Field(max_length=16)]] = Field(
-        default_factory=lambda: ["left", "centre", "right"], min_length=1, max_length=10
-    )
+    starts: list[StartSpec] = Field(default_factory=lambda: ["left", "centre", "right"], min_length=1, max_length=10)
     """One episode from each (left, centre, right, P1..P5, random)."""
 
 
@@ -73,25 +74,19 @@ class ViewerRollouts(ViewerInfo):
     rollouts: list[RolloutSummary]
 
 
-class ViewerSelection(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
+class ViewerSelection(RequestModel):
     demo_ids: list[RowId] = Field(max_length=50)
     """The demos whose paths the 3D view draws (at most 50)."""
 
 
-class PlaybackRollout(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
+class PlaybackRollout(RequestModel):
     policy_id: int = Field(ge=1, le=MAX_ROW_ID)
-    start: str = Field(default="centre", max_length=16)
+    start: StartSpec = "centre"
     """A start spec (P1..P5, left, centre, right, random; a demo's `start` for the same start)."""
 
 
-class PlaybackRequest(BaseModel):
+class PlaybackRequest(RequestModel):
     """What to show side by side and play on one timeline (at least one thing)."""
-
-    model_config = ConfigDict(extra="forbid")
 
     demo_ids: list[RowId] = Field(default_factory=list, max_length=10)
     rollouts: list[PlaybackRollout] = Field(default_factory=list, max_length=6)
@@ -208,7 +203,8 @@ def select_demos(studio: StudioDep, selection: ViewerSelection) -> ViewerInfo:
 @router.put(
     "/rollouts",
     response_model=ViewerRollouts,
-    responses=VIEWER_NOT_RUNNING | not_found("the policy does not exist or has no ONNX file."),
+    responses=conflict("the 3D viewer is not running, or the policy's ONNX file cannot run in the simulator.")
+    | not_found("the policy does not exist or has no ONNX file."),
 )
 def show_rollouts(studio: StudioDep, request: RolloutRequest) -> ViewerRollouts:
     """Run a policy (its ONNX file) from each start in the simulator, draw the paths and play them."""
@@ -293,7 +289,10 @@ async def _run_tracks(hub: RobotHub, run_ids: list[int]) -> list[Track]:
 @router.put(
     "/playback",
     response_model=ViewerPlayback,
-    responses=conflict("the 3D viewer is not running, or a run has no recorded steps yet.")
+    responses=conflict(
+        "the 3D viewer is not running, a run has no recorded steps yet, or a policy's ONNX file cannot run in the "
+        "simulator."
+    )
     | not_found("a demo, policy or run id names none, or the policy has no ONNX file."),
 )
 async def show_playback(studio: StudioDep, hub: HubDep, request: PlaybackRequest) -> ViewerPlayback:

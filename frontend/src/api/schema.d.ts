@@ -551,8 +551,9 @@ export interface paths {
          *     `kind` "improve" learns from a person's corrections of policy `policy_id` (HG-DAgger):
          *     `dataset_version` is the corrected rollouts' version, `config` holds `method` ("bc" or
          *     "gail"), `base_dataset_version_id` (default: the parent's own demos) and the learner's
-         *     settings (app.jobs.config.ImproveConfig). A GAIL fine-tune of a policy that is not
-         *     GAIL's or BC's, or corrections with no step a person drove, answer 422.
+         *     settings (app.jobs.improve.ImproveConfig). A GAIL fine-tune of a policy that is not
+         *     GAIL's or BC's, or a dataset version with no takeover in it (takes alone, or rollouts
+         *     nobody took over), answer 422.
          */
         post: operations["create_job_api_jobs_post"];
         delete?: never;
@@ -1523,7 +1524,8 @@ export interface components {
         };
         /**
          * DemoFilter
-         * @description Which demos: every field narrows the selection; None means 'any'.
+         * @description Which demos: every field narrows the selection; None means 'any'. Strict, as a
+         *     body's part (a dataset's filter); `GET /api/demos` reads it from the query laxly.
          */
         DemoFilter: {
             /** Task */
@@ -1555,9 +1557,15 @@ export interface components {
             status?: string | null;
             /** Source */
             source?: string | null;
-            /** Created After */
+            /**
+             * Created After
+             * @description an ISO 8601 date or date and time
+             */
             created_after?: string | null;
-            /** Created Before */
+            /**
+             * Created Before
+             * @description an ISO 8601 date or date and time
+             */
             created_before?: string | null;
             /**
              * Corrected
@@ -1918,7 +1926,10 @@ export interface components {
             policy_id: number | null;
             phase?: components["schemas"]["JobPhase"] | null;
         };
-        /** JobRequest */
+        /**
+         * JobRequest
+         * @description A job request whose fields and config fit its kind.
+         */
         JobRequest: {
             /**
              * Kind
@@ -3122,7 +3133,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Conflict */
+            /** @description Conflict: a user of that name exists already. */
             409: {
                 headers: {
                     [name: string]: unknown;
@@ -3196,7 +3207,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Conflict */
+            /** @description Conflict: the user is the last admin. */
             409: {
                 headers: {
                     [name: string]: unknown;
@@ -3267,7 +3278,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Conflict */
+            /** @description Conflict: the change would leave the studio with no admin (the last admin's role, or disabling them). */
             409: {
                 headers: {
                     [name: string]: unknown;
@@ -3314,7 +3325,9 @@ export interface operations {
                 excluded?: boolean | null;
                 status?: string | null;
                 source?: string | null;
+                /** @description an ISO 8601 date or date and time */
                 created_after?: string | null;
+                /** @description an ISO 8601 date or date and time */
                 created_before?: string | null;
                 /** @description true: policy rollouts the person took over at least once; false: every other demo */
                 corrected?: boolean | null;
@@ -4456,7 +4469,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Not Found: the path names something that does not exist. */
+            /** @description Not Found: the dataset does not exist, or a demo id names no demo. */
             404: {
                 headers: {
                     [name: string]: unknown;
@@ -5467,7 +5480,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Conflict: the rollout's steps lack the robot's pose. */
+            /** @description Conflict: the policy's ONNX file cannot run in the simulator, or the rollout's steps lack the robot's pose. */
             409: {
                 headers: {
                     [name: string]: unknown;
@@ -5716,7 +5729,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Conflict: the 3D viewer is not running (the studio was started without it). */
+            /** @description Conflict: the 3D viewer is not running, or the policy's ONNX file cannot run in the simulator. */
             409: {
                 headers: {
                     [name: string]: unknown;
@@ -5841,7 +5854,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Conflict: the 3D viewer is not running, or a run has no recorded steps yet. */
+            /** @description Conflict: the 3D viewer is not running, a run has no recorded steps yet, or a policy's ONNX file cannot run in the simulator. */
             409: {
                 headers: {
                     [name: string]: unknown;
@@ -5941,6 +5954,15 @@ export interface operations {
             };
             /** @description Forbidden: the session's or token's role is below what this route needs, or the request comes from an origin or a Host the studio does not serve. */
             403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: a robot of that name exists already (nothing is made). */
+            409: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -6365,7 +6387,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Not Found: the path names something that does not exist. */
+            /** @description Not Found: the policy does not exist. */
             404: {
                 headers: {
                     [name: string]: unknown;
@@ -6455,6 +6477,15 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
+            /** @description Conflict: the robot is offline, has no policy ready, has a run or a sim-to-real campaign in progress, does not offer the start, or the sim twin cannot run its policy. Nothing is sent to the robot. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
             /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
             413: {
                 headers: {
@@ -6527,6 +6558,15 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
+            /** @description Conflict: the robot is not connected: nothing to stop (a campaign of it is cancelled all the same). */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
             /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
             413: {
                 headers: {
@@ -6586,7 +6626,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
-            /** @description Not Found: the path names something that does not exist. */
+            /** @description Not Found: the robot does not exist, or has run no campaign since the studio started. */
             404: {
                 headers: {
                     [name: string]: unknown;
@@ -6658,6 +6698,15 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorDetail"];
                 };
             };
+            /** @description Conflict: the robot is offline, has no policy ready, has a run or a campaign in progress, or does not offer the campaign's starts. Nothing is sent to the robot. */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
             /** @description Content Too Large: the body is over this route's limit (1 MiB of JSON; an upload: `DOLLY_MAX_UPLOAD_MB`); refused as soon as it passes the limit, and the connection closes. */
             413: {
                 headers: {
@@ -6719,6 +6768,15 @@ export interface operations {
             };
             /** @description Not Found: the path names something that does not exist. */
             404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorDetail"];
+                };
+            };
+            /** @description Conflict: the campaign has ended already (finished, cancelled or failed). */
+            409: {
                 headers: {
                     [name: string]: unknown;
                 };
