@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,20 @@ QUICK_EVAL_EPISODES = 3
 """Episodes of the handcrafted reward behind each learning-curve point of BC."""
 QUICK_EVAL_EVERY = 5
 """Epochs between those points."""
+LOSS_AS_FLOAT_WARNING = "Converting a tensor with requires_grad=True to a scalar"
+"""What torch warns each batch when imitation's BC logs its loss tensors as floats
+(`float(loss)` on a tensor that still requires grad): harmless, as the value is only logged."""
+
+
+class QuietBC(bc.BC):
+    """imitation's BC, without the warning its logging raises on every batch: left alone it
+    reaches the terminal of whoever trains (`dolly experiment takeover` printed it once per
+    BC run). Only that message is silenced, and only while BC trains."""
+
+    def train(self, *args: Any, **kwargs: Any) -> None:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=LOSS_AS_FLOAT_WARNING, category=UserWarning)
+            super().train(*args, **kwargs)
 
 
 def make_policy(
@@ -29,11 +44,13 @@ def make_policy(
     return ActorCriticPolicy(observation_space, action_space, lambda _: learning_rate, net_arch=list(net_arch))
 
 
-def make_bc(policy: ActorCriticPolicy, demonstrations: list[Any], config: BCConfig, seed: int, log_dir: Path) -> bc.BC:
+def make_bc(
+    policy: ActorCriticPolicy, demonstrations: list[Any], config: BCConfig, seed: int, log_dir: Path
+) -> QuietBC:
     """BC on `demonstrations`; its (silent) logger keeps `log_dir`, in the job's folder: left
     unset, imitation makes a new folder under /tmp for every trainer."""
     transitions = rollout.flatten_trajectories(demonstrations)
-    return bc.BC(
+    return QuietBC(
         observation_space=policy.observation_space,
         action_space=policy.action_space,
         rng=np.random.default_rng(seed),
