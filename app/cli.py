@@ -348,8 +348,9 @@ def _run_bench_teleop(args: argparse.Namespace) -> int:
 
 def _run_experiment_takeover(args: argparse.Namespace) -> int:
     from app.core.config import Settings
+    from app.experiments.takeover import TakeoverExperiment, TakeoverPlan
+    from app.experiments.takeover_report import write_takeover_report
     from app.studio import Studio
-    from app.teleop.takeover_experiment import TakeoverExperiment, TakeoverPlan, write_takeover_report
 
     data = args.data or args.out / "data"
     if args.data is None and data.exists():
@@ -382,7 +383,7 @@ def _run_experiment_sim2real(args: argparse.Namespace) -> int:
     import shlex
     import time
 
-    from app.robots.sim2real_experiment import run_campaigns, write_sim2real_report
+    from app.experiments.sim2real import run_campaigns, write_sim2real_report
 
     policy_ids = [int(p) for p in args.policies.split(",") if p.strip()]
     started = time.monotonic()

@@ -136,7 +136,7 @@ def test_the_markdown_holds_the_papers_tables():
 
 
 def test_the_experiment_puts_the_methods_side_by_side():
-    from app.robots.sim2real_experiment import side_by_side
+    from app.experiments.sim2real import side_by_side
 
     def entry(policy_id: int, algo: str, final_area: float) -> dict:
         records = [

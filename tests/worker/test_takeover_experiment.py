@@ -8,9 +8,10 @@ import math
 
 import numpy as np
 
+from app.experiments.scripted_operator import TakeoverRule
+from app.experiments.takeover import TakeoverExperiment, TakeoverPlan
+from app.experiments.takeover_report import write_takeover_report
 from app.jobs.queue import JobQueue
-from app.teleop.scripted_operator import TakeoverRule
-from app.teleop.takeover_experiment import TakeoverExperiment, TakeoverPlan, write_takeover_report
 from worker.experiments import run_any_job
 from worker.runner import Worker
 
