@@ -19,8 +19,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from pydantic_core import InitErrorDetails
 
 from app.jobs.fields import MAX_TIMESTEPS, Shot
-from app.jobs.request import JobRequestBody, located
-from app.jobs.train import TRAIN_PRESETS, train_errors
+from app.jobs.request import JobRequestBody, located, request_error
+from app.jobs.train import REQUEST_FIELDS, TRAIN_PRESETS, train_errors
 
 if TYPE_CHECKING:
     from app.studio import Studio
@@ -28,6 +28,9 @@ if TYPE_CHECKING:
 DIVERSITY_LEVELS = ("low", "moderate", "high")
 TABLE_ALGOS = ("gail", "ppo", "bc", "td3")
 """Table I's algorithms, in its order."""
+RUN_FIELDS = (*REQUEST_FIELDS, "total_timesteps")
+"""What each run's request gives beside its config (`worker.experiments.queue_runs`): not
+for `train_overrides` to set."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +106,12 @@ def request_errors(request: JobRequestBody) -> list[InitErrorDetails]:
         experiment = _parse(request)
     except ValidationError as error:
         return located(error, ("config",))
+    per_run = [name for name in RUN_FIELDS if name in experiment.train_overrides]
+    if per_run:
+        return [
+            request_error(("config", "train_overrides", name), f"an experiment sets each run's {name} itself")
+            for name in per_run
+        ]
     task = request.task or experiment.task
     overrides = {**experiment.train_overrides, "algo": "ppo", "task": task, "dataset_version": None}
     return located(train_errors(overrides), ("config", "train_overrides"))

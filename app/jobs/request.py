@@ -12,22 +12,21 @@ from __future__ import annotations
 import json
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import Field, ValidationError, field_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from app.jobs.fields import MAX_ID
+from app.models import RequestModel
 
 CONFIG_MAX_BYTES = 64 * 1024
 """A job's `config` as JSON: the largest real one (an experiment's overrides) is under 2 KiB."""
 
 
-class JobRequestBody(BaseModel):
+class JobRequestBody(RequestModel):
     """The fields of a job request, each checked on its own (`app.jobs.submit.JobRequest`
-    checks them together, against the kind)."""
-
-    # Strict: no coercion, so a wrongly typed field is a 422 naming it, never a job queued
-    # on a guess ("1" read as policy 1, `true` as seed 1). An integer is still a float.
-    model_config = ConfigDict(extra="forbid", strict=True)
+    checks them together, against the kind). Strict, as every request body (`RequestModel`):
+    a wrongly typed field is a 422 naming it, never a job queued on a guess ("1" read as
+    policy 1, `true` as seed 1); an integer is still a float."""
 
     kind: Literal["train", "eval", "experiment", "improve"] = "train"
     algo: Literal["gail", "ppo", "bc", "td3"] | None = None

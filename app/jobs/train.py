@@ -225,6 +225,12 @@ REQUEST_FIELDS = ("algo", "task", "seed", "dataset_version")
 """The config fields a train request gives beside `config` (and `total_timesteps`, when given)."""
 
 
+def beside_config(request: JobRequestBody) -> tuple[str, ...]:
+    """The config fields `request` gives beside `config`: REQUEST_FIELDS, and `total_timesteps`
+    when it is given (else `config` may hold it, over a preset's)."""
+    return (*REQUEST_FIELDS, "total_timesteps") if request.total_timesteps is not None else REQUEST_FIELDS
+
+
 def _train_values(request: JobRequestBody) -> dict[str, Any]:
     values: dict[str, Any] = {**request.config}
     if request.preset is not None:
@@ -245,10 +251,14 @@ def request_errors(request: JobRequestBody) -> list[InitErrorDetails]:
             for name in ("algo", "task")
             if getattr(request, name) is None
         ]
+    # The request's own fields win over `config`'s: one there too would be dropped unread.
+    twice = [name for name in beside_config(request) if name in request.config]
+    if twice:
+        return [request_error(("config", name), f"give {name} beside config, not config.{name}") for name in twice]
     error = train_errors(_train_values(request))
     if error is None:
         return []
-    beside = {*REQUEST_FIELDS, "total_timesteps"} if request.total_timesteps is not None else {*REQUEST_FIELDS}
+    beside = beside_config(request)
     return [
         with_loc(item, item["loc"] if not item["loc"] or item["loc"][0] in beside else ("config", *item["loc"]))
         for item in error.errors()

@@ -46,6 +46,29 @@ def test_a_wrongly_typed_field_answers_422_naming_it_and_queues_nothing(client):
     assert client.get("/api/jobs").json()["total"] == 0
 
 
+GIVEN_TWICE = [
+    ({**PPO, "config": {"algo": None}}, ("config", "algo")),
+    ({**PPO, "config": {"seed": 3}}, ("config", "seed")),
+    ({**PPO, "config": {"total_timesteps": 2048}}, ("config", "total_timesteps")),
+    ({"kind": "experiment", "config": {"train_overrides": {"seed": 1}}}, ("config", "train_overrides", "seed")),
+]
+
+
+@pytest.mark.parametrize(("body", "loc"), GIVEN_TWICE)
+def test_a_field_given_beside_config_is_not_given_in_it_too(body, loc):
+    # The request's own field wins: one in `config` too would be dropped unread.
+    with pytest.raises(ValidationError) as refused:
+        JobRequest.model_validate(body)
+    assert loc in [error["loc"] for error in refused.value.errors()]
+
+
+def test_a_budget_in_config_stands_when_none_is_given_beside(client):
+    body = {"algo": "ppo", "task": "base", "preset": "quick", "config": {"total_timesteps": 4096}}
+    response = client.post("/api/jobs", json=body)
+    assert response.status_code == 201, response.text
+    assert response.json()["config"]["total_timesteps"] == 4096
+
+
 def test_an_integer_where_a_number_is_expected_is_a_number(client):
     body = {**PPO, "config": {"ppo": {"learning_rate": 1, "ent_coef": 0, "gamma": 1}}}
     assert JobRequest.model_validate(body).config == body["config"]
