@@ -157,8 +157,9 @@ def run_studio(
     if with_viewer:
         from app.viewer.server import StudioViewer
 
-        studio.viewer = StudioViewer(host=settings.host, port=settings.viewer_port, dev_panel=settings.viewer_dev_panel)
-        app.state.teleop.on_tick = studio.viewer.follow
+        viewer = StudioViewer(host=settings.host, port=settings.viewer_port, dev_panel=settings.viewer_dev_panel)
+        app.state.viewer = viewer
+        app.state.teleop.on_tick = viewer.follow
     # The twin stops its robot on SIGTERM (a run in progress ends stopped); the worker puts
     # its job back in the queue, checkpointed.
     children: dict[str, subprocess.Popen[bytes]] = {}
@@ -169,8 +170,8 @@ def run_studio(
     frontend = "" if (settings.frontend_dir / "index.html").is_file() else " (UI not built: run make run)"
     print(f"\nDolly Studio is running: http://{settings.host}:{settings.port}/{frontend}", flush=True)
     print("\n".join(sign_in_banner(settings, studio.accounts)), flush=True)
-    if studio.viewer is not None:
-        print(f"3D viewer: {studio.viewer.url}", flush=True)
+    if app.state.viewer is not None:
+        print(f"3D viewer: {app.state.viewer.url}", flush=True)
     print("Press Ctrl-C to stop.", flush=True)
     stop_asked: list[float] = []
 

@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
+from app.accounts import AccountStore
 from app.core.config import Settings
 from app.core.db import Database
 from app.core.storage_choice import storage_from_settings
 from app.library.datasets import DatasetStore
 from app.library.demos import DemoLibrary
 from app.library.policies import PolicyRegistry
-from app.security.accounts import AccountStore
-
-if TYPE_CHECKING:
-    from app.viewer.server import StudioViewer
 
 
 class Studio:
@@ -22,6 +17,9 @@ class Studio:
 
     Building it upgrades the database to the newest migration, marks recordings whose
     process died as incomplete and judges the outliers afresh.
+
+    The worker builds one too, so it holds stored data only: what only a server has (the
+    robot hub, the teleop hub, the 3D viewer) is the server's, on its `app.state`.
     """
 
     def __init__(self, settings: Settings) -> None:
@@ -34,14 +32,9 @@ class Studio:
         self.datasets = DatasetStore(self.db, self.library)
         self.policies = PolicyRegistry(self.db, self.storage)
         self.accounts = AccountStore(self.db, settings.resolved_secret())
-        """Users, sessions, API tokens and sign-in links (app.security)."""
+        """Users, sessions, API tokens and sign-in links (app.accounts)."""
         self.recovered = self.library.recover_interrupted()
         self.library.refresh_all_outliers()  # verdicts stored by an older rule follow this one
-        self.viewer: StudioViewer | None = None
-        """The 3D view, when the studio runs with one (`dolly up`)."""
 
     def close(self) -> None:
-        if self.viewer is not None:
-            self.viewer.close()
-            self.viewer = None
         self.db.dispose()

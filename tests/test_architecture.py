@@ -5,10 +5,12 @@ itself round a cycle.
 - `app`, the studio, imports `robot` and its own data layer, never `worker`: the server
   never trains.
 - `worker` imports `robot` and the studio's data layer only (`app.core`, `app.library`,
-  `app.jobs`, `app.models`, `app.studio`), never the server's routes, hub, teleop or viewer.
+  `app.accounts`, `app.jobs`, `app.models`, `app.studio`), never the server's routes, hub,
+  teleop, viewer or request guard.
 - Inside `app`, imports never climb back up its layers (`APP_LAYERS`): `app.core` at the
   bottom imports nothing else of `app`; `app.models` imports the core at most; then
-  `app.library`, `app.studio` (the object that holds the library's services) and
+  `app.library` and `app.accounts` beside it (the stored users, sessions and tokens; it
+  reads the library's errors), `app.studio` (the object that holds their services) and
   `app.jobs` (whose submission reads the studio); the server's rooms (`app.api`,
   `app.robots`, `app.teleop`, `app.viewer`, `app.security`, `app.experiments`, `app.cli`,
   `app.launcher`) stand on top, and the data layer never imports them. Every module of
@@ -32,7 +34,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("robot", "worker", "app", "dolly")
-DATA_LAYER = ("app.core", "app.library", "app.jobs", "app.models", "app.studio")
+DATA_LAYER = ("app.core", "app.library", "app.accounts", "app.jobs", "app.models", "app.studio")
 SERVER_ROOMS = (
     "app.api",
     "app.robots",
@@ -46,7 +48,7 @@ SERVER_ROOMS = (
 APP_LAYERS: tuple[tuple[str, ...], ...] = (
     ("app.core",),
     ("app.models",),
-    ("app.library",),
+    ("app.library", "app.accounts"),
     ("app.studio",),
     ("app.jobs",),
     SERVER_ROOMS,

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 from fastapi import Depends, HTTPException, Request, status
 from starlette.requests import HTTPConnection
 
+from app.accounts import Principal, Role
 from app.robots.hub import RobotHub
-from app.security.principal import Principal, Role
 from app.studio import Studio
+
+if TYPE_CHECKING:
+    from app.viewer.server import StudioViewer
 
 
 def get_studio(request: Request) -> Studio:
@@ -27,6 +30,16 @@ def get_hub(request: Request) -> RobotHub:
 
 
 HubDep = Annotated[RobotHub, Depends(get_hub)]
+
+
+def get_viewer(connection: HTTPConnection) -> StudioViewer | None:
+    viewer: StudioViewer | None = connection.app.state.viewer
+    return viewer
+
+
+ViewerDep = Annotated["StudioViewer | None", Depends(get_viewer)]
+"""The 3D view, when the server runs one (`dolly up`; None under `dolly serve`). A string
+here: viser loads only when a viewer is started, and FastAPI needs no type to call this."""
 
 
 def bearer_token(authorization: str | None) -> str | None:

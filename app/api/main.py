@@ -17,6 +17,7 @@ from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from app.accounts import AccountStore
 from app.api.routes import (
     access,
     agent,
@@ -38,7 +39,6 @@ from app.core.storage import StorageError
 from app.library.demo_files import DemoFileError
 from app.library.demos import ConflictError, NotFoundError
 from app.robots.hub import RobotHub
-from app.security.accounts import AccountStore
 from app.security.guard import RequestGuard
 from app.studio import Studio
 
@@ -92,6 +92,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.robots = RobotHub(app.state.studio)
         yield
         await app.state.robots.close()
+        if app.state.viewer is not None:
+            app.state.viewer.close()
+            app.state.viewer = None
         app.state.studio.close()
 
     app = FastAPI(
@@ -102,6 +105,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.studio = Studio(settings)
     app.state.teleop = teleop.TeleopHub(settings.teleop_mapping)
+    # The 3D view (app.viewer.server.StudioViewer), which `dolly up` starts: the server's, like
+    # the hubs, not the Studio's, which the worker builds too and which holds stored data only.
+    app.state.viewer = None
 
     @app.exception_handler(NotFoundError)
     async def _not_found(_: Request, error: NotFoundError) -> JSONResponse:

@@ -6,8 +6,9 @@ from alembic import context
 from sqlalchemy import engine_from_config, pool
 from sqlmodel import SQLModel
 
-import app.models
-import app.security.models  # noqa: F401
+# Imported for their tables, which register on SQLModel.metadata:
+import app.accounts.tables
+import app.models  # noqa: F401
 
 config = context.config
 target_metadata = SQLModel.metadata

@@ -1,3 +1,4 @@
-"""Who may ask the studio for what: accounts, sessions, API tokens, the request guard and
-their commands. Imports `app.core`, `app.models` and the library's errors.
+"""The server's room for who may ask the studio for what: the request guard (`guard`),
+open WebSockets that follow their credentials (`live_credentials`) and the access
+commands (`cli`). The accounts they check are stored data, in `app.accounts`.
 """

@@ -12,9 +12,8 @@ import getpass
 import sys
 from typing import Any
 
+from app.accounts import TOKEN_DEFAULT_DAYS, AccountStore, Role
 from app.core.config import WILDCARD_BINDS, Settings
-from app.security.accounts import TOKEN_DEFAULT_DAYS, AccountStore
-from app.security.principal import Role
 
 
 def studio_url(settings: Settings) -> str:

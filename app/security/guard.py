@@ -36,10 +36,9 @@ from http.cookies import SimpleCookie
 import anyio
 from starlette.types import ASGIApp, Receive, Scope, Send
 
+from app.accounts import LOCAL_USER, AccountStore, Principal, Role
 from app.api.deps import bearer_token
 from app.core.config import Settings
-from app.security.accounts import LOCAL_USER, AccountStore
-from app.security.principal import Principal, Role
 
 log = logging.getLogger("dolly.security")
 

@@ -11,8 +11,7 @@ import logging
 import anyio
 from fastapi import WebSocket
 
-from app.security.accounts import AccountStore
-from app.security.principal import Principal, Role
+from app.accounts import AccountStore, Principal, Role
 
 RECHECK_S = 5.0
 CLOSE_CREDENTIALS_ENDED = 4401

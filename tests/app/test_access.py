@@ -1,4 +1,4 @@
-"""Who may ask the studio for what (app.security): the Host and Origin checks, sign-in,
+"""Who may ask the studio for what (app.security, app.accounts): the Host and Origin checks, sign-in,
 roles, API tokens and their lifecycle, on a real database, through the real app.
 
 The browser's side (a page on another origin, the sign-in pages) is in tests/e2e/test_access.py.
@@ -17,11 +17,10 @@ import pytest
 from sqlalchemy import update
 from starlette.websockets import WebSocketDisconnect
 
+from app.accounts import ApiToken, Role
 from app.core.config import Settings
 from app.models import utc_now
 from app.security.guard import AGENT_ROUTES, PUBLIC_ROUTES, SESSION_COOKIE
-from app.security.models import ApiToken
-from app.security.principal import Role
 from app.studio import Studio
 from dolly.cli import main as dolly
 from tests.app.conftest import api_on

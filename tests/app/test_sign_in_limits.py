@@ -1,4 +1,4 @@
-"""Failed sign-ins slow the next ones (app.security.sign_in_limits): through the real app
+"""Failed sign-ins slow the next ones (app.accounts.sign_in_limits): through the real app
 for what a client sees (429, Retry-After), and on the limiter alone for the long runs (an
 attacker guessing for days), on a clock the tests advance instead of sleeping.
 """
@@ -12,9 +12,8 @@ from pathlib import Path
 import pytest
 from argon2 import PasswordHasher
 
+from app.accounts import Backoff, SignInLimiter, SignInLimits, SignInThrottledError, passwords
 from app.core.config import Settings
-from app.security import passwords
-from app.security.sign_in_limits import Backoff, SignInLimiter, SignInLimits, SignInThrottledError
 from app.studio import Studio
 from tests.app.conftest import api_on
 from tests.loopback import LoopbackClient
@@ -37,7 +36,7 @@ class FakeClock:
 @pytest.fixture(scope="module")
 def cheap_hashing() -> Iterator[None]:
     """argon2 at its cheapest: these tests check hundreds of passwords, and the limiter,
-    not the hash, is what they test (app.security.passwords keeps the real cost)."""
+    not the hash, is what they test (app.accounts.passwords keeps the real cost)."""
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(passwords, "_hasher", PasswordHasher(time_cost=1, memory_cost=8, parallelism=1))
         passwords.dummy_hash.cache_clear()

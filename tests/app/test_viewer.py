@@ -21,7 +21,7 @@ def viewer():
 
 
 def test_selected_demos_are_drawn_as_paths_with_heading_arrows(client, studio, add_demo, viewer):
-    studio.viewer = viewer
+    client.app.state.viewer = viewer
     demos = [add_demo("base", i) for i in range(3)]
     response = client.put("/api/viewer/selection", json={"demo_ids": [d.id for d in demos]})
     assert response.status_code == 200 and response.json()["demo_ids"] == [d.id for d in demos]
@@ -34,7 +34,7 @@ def test_selected_demos_are_drawn_as_paths_with_heading_arrows(client, studio, a
     client.put("/api/viewer/selection", json={"demo_ids": [demos[0].id]})
     assert viewer.demo_ids == [demos[0].id] and len(viewer._demo_nodes) == 3  # replaced, not added
     assert client.put("/api/viewer/selection", json={"demo_ids": [999]}).status_code == 404
-    studio.viewer = None
+    client.app.state.viewer = None
     off = {"available": False, "url": None, "port": None, "demo_ids": [], "tracks": []}
     assert client.get("/api/viewer").json() == off
 
@@ -64,7 +64,7 @@ def test_a_policys_rollouts_are_drawn_from_its_stored_onnx_file(client, studio, 
     from app.core.storage import sha256_of_file
     from tests.robot.agent.conftest import export_policy_folder
 
-    studio.viewer = viewer
+    client.app.state.viewer = viewer
     policy = studio.policies.create(algo="ppo", task="base")
     folder = export_policy_folder(studio.policies.folder(policy.id), policy_id=policy.id)
     files = {"onnx": folder / "policy.onnx", "contract": folder / "contract.json"}

@@ -157,7 +157,7 @@ def test_a_demo_and_a_policy_from_its_start_play_side_by_side(client, studio, ad
     from app.core.storage import sha256_of_file
     from tests.robot.agent.conftest import export_policy_folder
 
-    studio.viewer = viewer
+    client.app.state.viewer = viewer
     demo = add_demo("base", 0)  # from P1
     policy = studio.policies.create(algo="ppo", task="base")
     folder = export_policy_folder(studio.policies.folder(policy.id), policy_id=policy.id)
@@ -186,7 +186,7 @@ def test_a_demo_and_a_policy_from_its_start_play_side_by_side(client, studio, ad
 def test_playing_a_robot_run_shows_the_robot_and_its_sim_twin(client, viewer):
     from tests.app.test_robots_api import register
 
-    client.app.state.studio.viewer = viewer
+    client.app.state.viewer = viewer
     robot_id, _ = register(client)
     runs = client.app.state.robots.runs
     run = runs.create(robot_id, policy_id=1, start="P3", seed=0)
@@ -204,7 +204,7 @@ def test_playing_a_robot_run_shows_the_robot_and_its_sim_twin(client, viewer):
 
 
 def test_playback_requests_are_checked_before_anything_is_shown(client, studio, add_demo, viewer):
-    studio.viewer = viewer
+    client.app.state.viewer = viewer
     demo = add_demo("base", 0)
     assert client.put("/api/viewer/playback", json={"demo_ids": [demo.id]}).status_code == 200
     for body, code in (
@@ -218,6 +218,6 @@ def test_playback_requests_are_checked_before_anything_is_shown(client, studio, 
         answer = client.put("/api/viewer/playback", json=body)
         assert answer.status_code == code, (body, answer.text)
     assert [t["label"] for t in client.get("/api/viewer").json()["tracks"]] == [f"demo {demo.id}"]  # unchanged
-    studio.viewer = None
+    client.app.state.viewer = None
     assert client.put("/api/viewer/playback", json={"demo_ids": [demo.id]}).status_code == 409
     assert client.get("/api/viewer/playback").status_code == 409

@@ -141,9 +141,9 @@ def stop_studio(process: subprocess.Popen[str]) -> None:
 def sign_in_link(studio: Studio, user: str | None = None) -> str:
     """A fresh one-time sign-in link, as `dolly login-link` makes one: for the local user
     (single-user mode) or for `user`. Made here, on the studio's own database."""
+    from app.accounts import AccountStore
     from app.core.config import Settings
     from app.core.db import Database
-    from app.security.accounts import AccountStore
 
     db = Database(Settings(data_dir=studio.data_dir), upgrade=False)
     try:

@@ -14,25 +14,27 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Path, Response, status
 from pydantic import BaseModel, Field, StringConstraints
 
-from app.api.deps import AdminOnly, PrincipalDep, StudioDep
-from app.api.error_responses import conflict
-from app.models import RequestModel, TextInJson, utc_now
-from app.security.accounts import (
+from app.accounts import (
+    NAME_MAX_LENGTH,
+    PASSWORD_MAX_LENGTH,
     PASSWORD_MIN_LENGTH,
     TOKEN_DEFAULT_DAYS,
     TOKEN_MAX_DAYS,
     AccountError,
+    ApiToken,
+    Role,
+    User,
     token_active,
 )
-from app.security.models import NAME_MAX_LENGTH, ApiToken, User
-from app.security.passwords import MAX_LENGTH as PASSWORD_MAX_LENGTH
-from app.security.principal import Role
+from app.api.deps import AdminOnly, PrincipalDep, StudioDep
+from app.api.error_responses import conflict
+from app.models import RequestModel, TextInJson, utc_now
 
 router = APIRouter(tags=["access"], dependencies=[AdminOnly])
 
 RowId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 Name = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=NAME_MAX_LENGTH)]
-"""1 to 64 characters once stripped (and printable: `app.security.accounts.check_name` says so)."""
+"""1 to 64 characters once stripped (and printable: `app.accounts.check_name` says so)."""
 Password = Annotated[str, Field(min_length=PASSWORD_MIN_LENGTH, max_length=PASSWORD_MAX_LENGTH)]
 
 

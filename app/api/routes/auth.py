@@ -1,7 +1,7 @@
 """/api/auth: who am I, sign in with a password or a one-time link, sign out.
 
 Failed password checks slow the next ones down, per name and per client address (429 with
-Retry-After; app.security.sign_in_limits). The address is the connection's, or the one a
+Retry-After; app.accounts.sign_in_limits). The address is the connection's, or the one a
 proxy in FORWARDED_ALLOW_IPS forwarded (uvicorn's rule; docs/deploy.md, "Security").
 
 A signed-in browser holds the `dolly_session` cookie: HttpOnly (no script reads it),
@@ -19,13 +19,18 @@ from fastapi import APIRouter, HTTPException, Query, Request, Response, status
 from fastapi.responses import RedirectResponse
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.accounts import (
+    NAME_MAX_LENGTH,
+    PASSWORD_MAX_LENGTH,
+    SESSION_DAYS,
+    AccountError,
+    Principal,
+    Role,
+    SignInError,
+    SignInThrottledError,
+)
 from app.api.deps import PrincipalDep, StudioDep
-from app.security.accounts import SESSION_DAYS, AccountError, SignInError
 from app.security.guard import SESSION_COOKIE
-from app.security.models import NAME_MAX_LENGTH
-from app.security.passwords import MAX_LENGTH as PASSWORD_MAX_LENGTH
-from app.security.principal import Principal, Role
-from app.security.sign_in_limits import SignInThrottledError
 
 router = APIRouter(prefix="/auth", tags=["auth"])
 

@@ -62,11 +62,11 @@ import time
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import TypeAdapter, ValidationError
 
+from app.accounts import Role
 from app.robots.hub import RobotHub
 from app.robots.live import LiveSubscriber
 from app.robots.registry import RobotConflictError, RobotNotFoundError
 from app.security.live_credentials import close_when_credentials_end
-from app.security.principal import Role
 from app.teleop import protocol as teleop
 
 router = APIRouter(tags=["robots"])

@@ -22,8 +22,8 @@ import anyio
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
+from app.accounts import Role
 from app.security.live_credentials import close_when_credentials_end
-from app.security.principal import Role
 from app.teleop import protocol as p
 from app.teleop.mapping import StickMapping
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from fastapi import APIRouter, HTTPException, status
 from pydantic import BaseModel, Field, model_validator
 
-from app.api.deps import HubDep, StudioDep
+from app.api.deps import HubDep, StudioDep, ViewerDep
 from app.api.error_responses import conflict, not_found
 from app.models import MAX_ROW_ID, RequestModel, RowId
 from robot.starts import START_SPECS
@@ -140,8 +140,7 @@ def _info(viewer: StudioViewer) -> ViewerInfo:
 
 
 @router.get("", response_model=ViewerInfo)
-def viewer_info(studio: StudioDep) -> ViewerInfo:
-    viewer = studio.viewer
+def viewer_info(viewer: ViewerDep) -> ViewerInfo:
     if viewer is None:
         return ViewerInfo(available=False, url=None, port=None, demo_ids=[])
     return _info(viewer)
@@ -150,10 +149,10 @@ def viewer_info(studio: StudioDep) -> ViewerInfo:
 VIEWER_NOT_RUNNING = conflict("the 3D viewer is not running (the studio was started without it).")
 
 
-def _running_viewer(studio: Studio) -> StudioViewer:
-    if studio.viewer is None:
+def _running_viewer(viewer: StudioViewer | None) -> StudioViewer:
+    if viewer is None:
         raise HTTPException(status.HTTP_409_CONFLICT, "the 3D viewer is not running (start the studio with dolly up)")
-    return studio.viewer
+    return viewer
 
 
 def _checked_policy(studio: Studio, policy_id: int, starts: list[str]) -> Policy:
@@ -192,9 +191,9 @@ def _roll_out(studio: Studio, policy: Policy, starts: list[str]) -> list[tuple[E
 @router.put(
     "/selection", response_model=ViewerInfo, responses=VIEWER_NOT_RUNNING | not_found("a demo id names no demo.")
 )
-def select_demos(studio: StudioDep, selection: ViewerSelection) -> ViewerInfo:
+def select_demos(studio: StudioDep, viewer: ViewerDep, selection: ViewerSelection) -> ViewerInfo:
     """Draw these demos' paths (with heading arrows) in the 3D view and play them, replacing the last ones."""
-    viewer = _running_viewer(studio)
+    viewer = _running_viewer(viewer)  # 409 when none runs
     demos = [studio.library.get(demo_id) for demo_id in dict.fromkeys(selection.demo_ids)]
     viewer.show_demos([(demo, studio.library.load(demo)) for demo in demos])
     return _info(viewer)
@@ -206,9 +205,9 @@ def select_demos(studio: StudioDep, selection: ViewerSelection) -> ViewerInfo:
     responses=conflict("the 3D viewer is not running, or the policy's ONNX file cannot run in the simulator.")
     | not_found("the policy does not exist or has no ONNX file."),
 )
-def show_rollouts(studio: StudioDep, request: RolloutRequest) -> ViewerRollouts:
+def show_rollouts(studio: StudioDep, viewer: ViewerDep, request: RolloutRequest) -> ViewerRollouts:
     """Run a policy (its ONNX file) from each start in the simulator, draw the paths and play them."""
-    viewer = _running_viewer(studio)
+    viewer = _running_viewer(viewer)  # 409 when none runs
     policy = _checked_policy(studio, request.policy_id, request.starts)
     episodes = _roll_out(studio, policy, request.starts)
     viewer.show_rollouts(f"policy {policy.id} ({policy.algo})", [trace for _, trace in episodes])
@@ -295,11 +294,11 @@ async def _run_tracks(hub: RobotHub, run_ids: list[int]) -> list[Track]:
     )
     | not_found("a demo, policy or run id names none, or the policy has no ONNX file."),
 )
-async def show_playback(studio: StudioDep, hub: HubDep, request: PlaybackRequest) -> ViewerPlayback:
+async def show_playback(studio: StudioDep, hub: HubDep, viewer: ViewerDep, request: PlaybackRequest) -> ViewerPlayback:
     """Show demos, policy rollouts and robot runs side by side in the 3D view, replacing
     what it showed, and play them on one timeline (the viewer's Playback panel): e.g. a
     demo and a policy rolled out from the demo's start."""
-    viewer = _running_viewer(studio)
+    viewer = _running_viewer(viewer)  # 409 when none runs
     runs = await _run_tracks(hub, request.run_ids)
     tracks, rollouts = await asyncio.to_thread(_demo_and_rollout_tracks, studio, request)
     demo_ids = [int(t.key.removeprefix("demo-")) for t in tracks if t.kind == "demo"]
@@ -308,9 +307,9 @@ async def show_playback(studio: StudioDep, hub: HubDep, request: PlaybackRequest
 
 
 @router.get("/playback", response_model=PlaybackStatePublic, responses=VIEWER_NOT_RUNNING)
-def playback_state(studio: StudioDep) -> PlaybackStatePublic:
+def playback_state(viewer: ViewerDep) -> PlaybackStatePublic:
     """The timeline (frame, playing, speed) and where each shown robot stands at the frame."""
-    state = _running_viewer(studio).playback_state()
+    state = _running_viewer(viewer).playback_state()
     return PlaybackStatePublic(
         frames=state.frames,
         frame=state.frame,

@@ -1,7 +1,7 @@
-// What each role may do, as the server decides it (app/security/principal.py, guard.py):
-// viewer reads; operator also records, curates, trains and e-stops; admin also runs the
-// robots, the API tokens and the users. The UI hides or disables what the signed-in role
-// cannot use, and says why; the server refuses it anyway (403).
+// What each role may do, as the server decides it (app/accounts/principal.py,
+// app/security/guard.py): viewer reads; operator also records, curates, trains and e-stops;
+// admin also runs the robots, the API tokens and the users. The UI hides or disables what
+// the signed-in role cannot use, and says why; the server refuses it anyway (403).
 import type { Me, Role } from "../api/types";
 
 export const ROLES: readonly Role[] = ["viewer", "operator", "admin"];

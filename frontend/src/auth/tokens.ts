@@ -3,7 +3,7 @@ import type { ApiToken, ApiTokenCreate, Role } from "../api/types";
 
 export type TokenState = "active" | "revoked" | "expired";
 
-/** The longest a token lives (app/security/accounts.py TOKEN_MAX_DAYS) and its default. */
+/** The longest a token lives (app/accounts/store.py TOKEN_MAX_DAYS) and its default. */
 export const TOKEN_MAX_DAYS = 3650;
 export const TOKEN_DEFAULT_DAYS = 90;
 /** The shortest password the studio takes (PASSWORD_MIN_LENGTH). */

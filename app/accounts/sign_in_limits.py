@@ -87,7 +87,7 @@ class SignInLimits:
     """A count with no failure for this long is forgotten (at least the longest delay)."""
     trusted_for_s: float = 30 * 24 * 3600.0
     """An address the user signed in from is exempt from the per-name count this long
-    (the session's lifetime, app.security.accounts.SESSION_DAYS)."""
+    (the session's lifetime, app.accounts.store.SESSION_DAYS)."""
     max_records: int = 10_000
     """Per count: beyond it the oldest are dropped (memory stays bounded under a flood)."""
 

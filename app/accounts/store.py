@@ -3,8 +3,8 @@
 `AccountStore` answers "who is this?" for the request guard (`principal_for_session`,
 `principal_for_token`) and does the lifecycle the API and the CLI expose. Secrets are
 made here with `secrets.token_urlsafe(32)` and leave only once, to their owner; the
-tables keep hashes (app.security.models). A session cookie is also signed with the
-studio's secret (`app.security.signing`): a cookie the studio did not issue is refused
+tables keep hashes (app.accounts.tables). A session cookie is also signed with the
+studio's secret (`app.accounts.signing`): a cookie the studio did not issue is refused
 before the database is asked.
 """
 
@@ -19,14 +19,14 @@ from sqlalchemy import delete, update
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, select
 
+import app.accounts.passwords as passwords
+from app.accounts.principal import Principal, Role, Via
+from app.accounts.sign_in_limits import SignInLimiter
+from app.accounts.signing import sign, unsign
+from app.accounts.tables import NAME_MAX_LENGTH, ApiToken, SignInLink, User, UserSession
 from app.core.db import Database
 from app.library.errors import ConflictError, NotFoundError
 from app.models import utc_now
-from app.security import passwords
-from app.security.models import NAME_MAX_LENGTH, ApiToken, SignInLink, User, UserSession
-from app.security.principal import Principal, Role, Via
-from app.security.sign_in_limits import SignInLimiter
-from app.security.signing import sign, unsign
 
 SECRET_BYTES = 32
 TOKEN_PREFIX = "dolly_"
@@ -94,7 +94,7 @@ class AccountStore:
         self.db = db
         self.secret_key = secret_key
         self.sign_in_limits = sign_in_limits or SignInLimiter()
-        """Failed password checks per name and client address (app.security.sign_in_limits):
+        """Failed password checks per name and client address (app.accounts.sign_in_limits):
         `sign_in` and `change_password` go through it; `verify` alone does not."""
 
     # -- users -----------------------------------------------------------------------------
