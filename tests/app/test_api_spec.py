@@ -95,13 +95,6 @@ def test_limits_checked_on_input_are_in_the_spec(spec):
     assert demos["rating_min"]["schema"]["anyOf"][0].items() >= {"minimum": 1, "maximum": 5}.items()
 
 
-OWNED_ELSEWHERE = {
-    "JobRequest": "job requests: strict in app/jobs (their config is the job kind's)",
-    "SignIn": "sign-in: app/api/routes/auth.py (text fields only, which lax mode reads strictly too)",
-    "PasswordChange": "sign-in: app/api/routes/auth.py (text fields only)",
-}
-
-
 def body_models(app: FastAPI) -> dict[str, type[BaseModel]]:
     """Every model a JSON body of the API is read into, nested ones too, by name."""
     found: dict[str, type[BaseModel]] = {}
@@ -124,12 +117,9 @@ def body_models(app: FastAPI) -> dict[str, type[BaseModel]]:
 def test_every_request_body_is_read_strictly(app):
     models = body_models(app)
     assert {"DemoUpdate", "DemoFilter", "RobotCreate", "PlaybackRollout", "DatasetChange"} <= set(models)
-    loose = [
-        name for name, model in models.items() if not issubclass(model, RequestModel) and name not in OWNED_ELSEWHERE
-    ]
+    assert {"JobRequest", "SignIn", "PasswordChange"} <= set(models)
+    loose = [name for name, model in models.items() if not issubclass(model, RequestModel)]
     assert not loose, f"request bodies that are not an app.models.RequestModel: {loose}"
-    for name in set(models) & set(OWNED_ELSEWHERE):
-        assert models[name].model_config.get("extra") == "forbid", name
 
 
 def _text_types(annotation: Any) -> Iterator[type]:

@@ -112,7 +112,6 @@ def train_config_fields() -> list[tuple[str | int, ...]]:
 
 
 CONFIG_MUTATIONS = ["NaN", "1e309", "100 KB"]
-JOBS_STRICT = pytest.mark.xfail(strict=False, reason="job configs: strict in app/jobs (in progress)")
 
 
 @dataclass
@@ -436,7 +435,7 @@ def _committed_operations() -> list[Any]:
     names = [f"{method.upper()} {path}" for path, entries in document["paths"].items() for method in entries]
     cases: list[Any] = [pytest.param(name, False, id=name) for name in sorted(names)]
     if "POST /api/jobs" in names:
-        cases.append(pytest.param("POST /api/jobs", True, id="POST /api/jobs config", marks=JOBS_STRICT))
+        cases.append(pytest.param("POST /api/jobs", True, id="POST /api/jobs config"))
     return cases
 
 

@@ -17,7 +17,7 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request, Response, status
 from fastapi.responses import RedirectResponse
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 from app.accounts import (
     NAME_MAX_LENGTH,
@@ -30,6 +30,7 @@ from app.accounts import (
     SignInThrottledError,
 )
 from app.api.deps import PrincipalDep, StudioDep
+from app.models import RequestModel
 from app.security.guard import SESSION_COOKIE
 
 router = APIRouter(prefix="/auth", tags=["auth"])
@@ -46,16 +47,12 @@ class Me(BaseModel):
     mode, not a browser) being on this machine."""
 
 
-class SignIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
+class SignIn(RequestModel):
     name: str = Field(min_length=1, max_length=NAME_MAX_LENGTH)
     password: str = Field(min_length=1, max_length=PASSWORD_MAX_LENGTH)
 
 
-class PasswordChange(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
+class PasswordChange(RequestModel):
     current_password: str = Field(min_length=1, max_length=PASSWORD_MAX_LENGTH)
     new_password: str = Field(min_length=1, max_length=PASSWORD_MAX_LENGTH)
 
