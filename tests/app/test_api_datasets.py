@@ -1,4 +1,8 @@
-"""/api/datasets: versioned, frozen selections of demos, and their exports."""
+"""/api/datasets: versioned, frozen selections of demos, and their exports.
+
+The module's five demos are saved once (`demo_ids`); each test's studio (`studio`,
+`client`) starts as a copy of them (`settings`), so what one test makes no other sees.
+"""
 
 from __future__ import annotations
 
@@ -11,15 +15,26 @@ import pandas as pd
 import pytest
 
 from app.models import DemoSource
+from tests.app.conftest import save_take
 
 pytestmark = pytest.mark.both_databases  # SQLite and PostgreSQL
 
 
-@pytest.fixture
-def demo_ids(add_demo):
-    demos = [add_demo("base", i, tags=["synthetic"] + (["warm"] if i % 2 else [])) for i in range(4)]
-    demos.append(add_demo("full", 0, tags=["synthetic"]))
+@pytest.fixture(scope="module")
+def demo_ids(module_studio, expert_takes) -> list[int]:
+    """Four base demos (two tagged warm) and a full one, in the module's studio."""
+    demos = [
+        save_take(module_studio, expert_takes, "base", i, tags=["synthetic"] + (["warm"] if i % 2 else []))
+        for i in range(4)
+    ]
+    demos.append(save_take(module_studio, expert_takes, "full", 0, tags=["synthetic"]))
     return [d.id for d in demos]
+
+
+@pytest.fixture
+def settings(module_studio_copy, demo_ids):
+    """A test's own studio starts as a copy of the module's five demos."""
+    return module_studio_copy
 
 
 def test_create_from_ids_answers_id_and_version(client, demo_ids):
@@ -53,11 +68,11 @@ def test_create_from_a_filter(client, demo_ids):
         ({"name": "x", "filter": {"colour": "red"}}, 422, ""),
     ],
 )
-def test_bad_dataset_requests(client, demo_ids, request_body, status, message):
-    response = client.post("/api/datasets", json=request_body)
+def test_bad_dataset_requests(module_client, demo_ids, request_body, status, message):
+    response = module_client.post("/api/datasets", json=request_body)
     assert response.status_code == status, response.text
     assert message in json.dumps(response.json()["detail"])
-    assert client.get("/api/datasets").json()["total"] == 0
+    assert module_client.get("/api/datasets").json()["total"] == 0
 
 
 def test_names_are_unique_and_trashed_demos_cannot_join(client, demo_ids):

@@ -1,4 +1,9 @@
-"""/api/demos through FastAPI's TestClient on a real SQLite database."""
+"""/api/demos through FastAPI's TestClient on a real database (SQLite and PostgreSQL).
+
+The module's seven demos are saved once (`library`); tests that only read, or are
+refused, ask the module's app (`module_client`); tests that write get a copy of the
+module's studio (`settings`), so each starts from the same seven.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ import pytest
 
 from app.library import demo_files
 from app.models import DemoSource
+from tests.app.conftest import save_take
 
 pytestmark = pytest.mark.both_databases  # SQLite and PostgreSQL
 
@@ -19,9 +25,13 @@ def ids(response) -> list[int]:
     return [item["id"] for item in response.json()["items"]]
 
 
-@pytest.fixture
-def library(add_demo):
-    """Seven demos with distinct metadata to filter on."""
+@pytest.fixture(scope="module")
+def library(module_studio, expert_takes) -> list[int]:
+    """Seven demos with distinct metadata to filter on, in the module's studio."""
+
+    def add_demo(task: str, index: int, **metadata):
+        return save_take(module_studio, expert_takes, task, index, **metadata)
+
     demos = [
         add_demo("base", 0, tags=["synthetic", "warm"], rating=5, notes="Lovely ease-out"),
         add_demo("base", 1, tags=["synthetic"], rating=3, operator="ana"),
@@ -34,8 +44,14 @@ def library(add_demo):
     return [d.id for d in demos]
 
 
-def test_list_answers_items_and_total_newest_first(client, library):
-    response = client.get("/api/demos")
+@pytest.fixture
+def settings(module_studio_copy, library):
+    """A test's own studio (`studio`, `client`) starts as a copy of the module's seven demos."""
+    return module_studio_copy
+
+
+def test_list_answers_items_and_total_newest_first(module_client, library):
+    response = module_client.get("/api/demos")
     body = response.json()
     assert body["total"] == 7
     assert [item["id"] for item in body["items"]] == sorted(library, reverse=True)
@@ -78,8 +94,8 @@ def test_list_answers_items_and_total_newest_first(client, library):
         ("success=false", []),
     ],
 )
-def test_filters_narrow_the_list(client, library, query, expected):
-    response = client.get(f"/api/demos?{query}&sort=id")
+def test_filters_narrow_the_list(module_client, library, query, expected):
+    response = module_client.get(f"/api/demos?{query}&sort=id")
     assert ids(response) == [library[i] for i in expected]
     assert response.json()["total"] == len(expected)
 
@@ -94,13 +110,13 @@ def test_created_range_excluded_and_outlier_filters(client, library):
     assert ids(client.get("/api/demos?outlier=true")) == []  # seven similar expert takes
 
 
-def test_sort_and_pagination(client, library):
-    lengths = [item["length"] for item in client.get("/api/demos?sort=length&limit=100").json()["items"]]
+def test_sort_and_pagination(module_client, library):
+    lengths = [item["length"] for item in module_client.get("/api/demos?sort=length&limit=100").json()["items"]]
     assert lengths == sorted(lengths)
-    ratings = [item["rating"] for item in client.get("/api/demos?sort=-rating").json()["items"]]
+    ratings = [item["rating"] for item in module_client.get("/api/demos?sort=-rating").json()["items"]]
     assert ratings[:5] == [5, 4, 3, 2, 1] and ratings[5:] == [None, None]  # unrated last
-    page_one = ids(client.get("/api/demos?sort=id&limit=3"))
-    page_three = client.get("/api/demos?sort=id&limit=3&offset=6").json()
+    page_one = ids(module_client.get("/api/demos?sort=id&limit=3"))
+    page_three = module_client.get("/api/demos?sort=id&limit=3&offset=6").json()
     assert page_one == library[:3]
     assert [i["id"] for i in page_three["items"]] == library[6:] and page_three["total"] == 7
 
@@ -120,14 +136,14 @@ def test_sort_and_pagination(client, library):
         "created_after=yesterday",
     ],
 )
-def test_bad_queries_are_refused_with_a_clear_error(client, library, query):
-    response = client.get(f"/api/demos?{query}")
+def test_bad_queries_are_refused_with_a_clear_error(module_client, library, query):
+    response = module_client.get(f"/api/demos?{query}")
     assert response.status_code == 422
     assert response.json()["detail"]
 
 
-def test_detail_has_metadata_and_series_for_plotting(client, library):
-    body = client.get(f"/api/demos/{library[3]}").json()
+def test_detail_has_metadata_and_series_for_plotting(module_client, library):
+    body = module_client.get(f"/api/demos/{library[3]}").json()
     assert body["task"] == "full" and body["tags"] == ["night", "synthetic"]
     series = body["series"]
     assert len(series["step"]) == min(500, body["length"])
@@ -136,12 +152,12 @@ def test_detail_has_metadata_and_series_for_plotting(client, library):
     assert series["time_s"][-1] == pytest.approx(body["duration_s"], abs=0.05)
 
 
-def test_trajectory_is_the_demo_file_with_its_sha256(client, studio, library):
-    response = client.get(f"/api/demos/{library[0]}/trajectory")
+def test_trajectory_is_the_demo_file_with_its_sha256(module_client, module_studio, library):
+    response = module_client.get(f"/api/demos/{library[0]}/trajectory")
     assert response.status_code == 200
     assert response.headers["x-content-sha256"] == demo_files.sha256_of(response.content)
     demo = demo_files.decode(response.content)
-    take = studio.library.load(studio.library.get(library[0]))
+    take = module_studio.library.load(module_studio.library.get(library[0]))
     np.testing.assert_array_equal(demo.obs, take.obs)
     np.testing.assert_array_equal(demo.acts, take.acts)
     assert demo.infos == take.infos
@@ -175,21 +191,21 @@ def test_patch_changes_only_what_is_given(client, library):
         {"colour": "red"},
     ],
 )
-def test_bad_patches_change_nothing(client, library, change):
-    before = client.get(f"/api/demos/{library[0]}").json()
-    response = client.patch(f"/api/demos/{library[0]}", json=change)
+def test_bad_patches_change_nothing(module_client, library, change):
+    before = module_client.get(f"/api/demos/{library[0]}").json()
+    response = module_client.patch(f"/api/demos/{library[0]}", json=change)
     assert response.status_code == 422
-    after = client.get(f"/api/demos/{library[0]}").json()
+    after = module_client.get(f"/api/demos/{library[0]}").json()
     assert after == before
 
 
-def test_unknown_and_malformed_ids(client, library):
-    assert client.get("/api/demos/99999").status_code == 404
-    assert client.patch("/api/demos/99999", json={"rating": 3}).status_code == 404
-    assert client.get("/api/demos/0").status_code == 422
-    assert client.get("/api/demos/abc").status_code == 422
-    assert client.get("/api/demos/1%2F..%2F..%2Fetc%2Fpasswd/trajectory").status_code in (404, 422)
-    assert client.delete("/api/demos/99999").status_code == 404
+def test_unknown_and_malformed_ids(module_client, library):
+    assert module_client.get("/api/demos/99999").status_code == 404
+    assert module_client.patch("/api/demos/99999", json={"rating": 3}).status_code == 404
+    assert module_client.get("/api/demos/0").status_code == 422
+    assert module_client.get("/api/demos/abc").status_code == 422
+    assert module_client.get("/api/demos/1%2F..%2F..%2Fetc%2Fpasswd/trajectory").status_code in (404, 422)
+    assert module_client.delete("/api/demos/99999").status_code == 404
 
 
 def test_trash_restore_and_purge(client, studio, library):
@@ -227,15 +243,15 @@ def test_bulk_tag_and_exclude(client, library):
     assert ids(client.get("/api/demos?excluded=true&sort=id")) == library[3:5]
 
 
-def test_bulk_with_an_unknown_id_changes_nothing(client, library):
-    response = client.post("/api/demos/bulk/tags", json={"ids": [library[0], 99999], "add": ["batch"]})
+def test_bulk_with_an_unknown_id_changes_nothing(module_client, library):
+    response = module_client.post("/api/demos/bulk/tags", json={"ids": [library[0], 99999], "add": ["batch"]})
     assert response.status_code == 404 and "99999" in response.json()["detail"]
-    assert ids(client.get("/api/demos?tag=batch")) == []
-    assert client.post("/api/demos/bulk/exclude", json={"ids": []}).status_code == 422
+    assert ids(module_client.get("/api/demos?tag=batch")) == []
+    assert module_client.post("/api/demos/bulk/exclude", json={"ids": []}).status_code == 422
 
 
-def test_every_route_is_in_the_openapi_spec(client):
-    paths = client.get("/openapi.json").json()["paths"]
+def test_every_route_is_in_the_openapi_spec(module_client):
+    paths = module_client.get("/openapi.json").json()["paths"]
     for path in (
         "/api/demos",
         "/api/demos/{demo_id}",
@@ -257,8 +273,8 @@ def test_every_route_is_in_the_openapi_spec(client):
         assert path in paths, path
 
 
-def test_trajectory_of_a_demo_is_an_npz_without_pickles(client, library):
-    content = client.get(f"/api/demos/{library[0]}/trajectory").content
+def test_trajectory_of_a_demo_is_an_npz_without_pickles(module_client, library):
+    content = module_client.get(f"/api/demos/{library[0]}/trajectory").content
     with np.load(io.BytesIO(content), allow_pickle=False) as archive:
         assert {"obs", "acts", "rews", "infos", "terminal", "timestamps", "operator_input", "meta"} <= set(
             archive.files
