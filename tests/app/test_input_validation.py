@@ -1,6 +1,11 @@
 """Bad input is a 4xx, never a 5xx: the cases a tester found, each through the real API.
 
 Raw JSON text is sent where a body holds what `json.dumps` refuses (NaN, Infinity, 1e309).
+
+Tests that are refused and change nothing ask the module's app (`module_client`) about the
+module's one demo (`demo`): each checks that the demo, or the job queue, is as it was, so
+a change that slipped through fails it. Tests whose requests succeed get a studio of their
+own (`client`, `add_demo`).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from app.api.error_responses import PUBLIC_PATHS
 from app.api.main import create_app
 from app.api.validation import JSON_BODY_MAX_BYTES, install_input_validation
 from app.models import TAGS_PER_DEMO_MAX
+from tests.app.conftest import save_take
 from tests.loopback import LoopbackClient
 
 JSON = {"content-type": "application/json"}
@@ -37,32 +43,49 @@ def jobs_queued(client) -> int:
     return client.get("/api/jobs").json()["total"]
 
 
+@pytest.fixture(scope="module")
+def demo(module_studio, expert_takes):
+    """The module's one demo, which refused requests must leave as it is."""
+    return save_take(module_studio, expert_takes, tags=["kept"], notes="kept", operator="ana")
+
+
+KEPT = (["kept"], "kept", "ana", False)
+"""The module demo's tags, notes, operator and excluded flag."""
+
+
+def kept(client, demo_id: int) -> tuple:
+    after = client.get(f"/api/demos/{demo_id}").json()
+    return (after["tags"], after["notes"], after["operator"], after["excluded"])
+
+
 # -- non-finite numbers, huge integers, NUL characters ------------------------------------
 
 
 @pytest.mark.parametrize("number", NON_FINITE)
-def test_a_non_finite_number_in_a_json_field_answers_422_naming_the_field(client, add_demo, number):
-    demo = add_demo()
-    response = send(client, "PATCH", f"/api/demos/{demo.id}", f'{{"rating": {number}}}')
+def test_a_non_finite_number_in_a_json_field_answers_422_naming_the_field(module_client, demo, number):
+    response = send(module_client, "PATCH", f"/api/demos/{demo.id}", f'{{"rating": {number}}}')
     assert_refused(response, 422, ["body", "rating"])
     assert response.json()["detail"][0]["input"] == number
-    nested = send(client, "PUT", "/api/viewer/selection", f'{{"demo_ids": [1, {number}]}}')
+    nested = send(module_client, "PUT", "/api/viewer/selection", f'{{"demo_ids": [1, {number}]}}')
     assert_refused(nested, 422, ["body", "demo_ids", 1])
-    assert client.get(f"/api/demos/{demo.id}").json()["rating"] is None
+    assert module_client.get(f"/api/demos/{demo.id}").json()["rating"] is None
+    assert kept(module_client, demo.id) == KEPT
 
 
 @pytest.mark.both_databases  # PostgreSQL refuses NUL characters in text: a 500 there before
-def test_integers_beyond_64_bits_and_nul_characters_answer_422(client, add_demo):
-    demo = add_demo(notes="as it was")
+def test_integers_beyond_64_bits_and_nul_characters_answer_422(module_client, demo):
     huge = "9" * 30
-    assert_refused(send(client, "POST", "/api/demos/bulk/exclude", f'{{"ids": [{huge}]}}'), 422, ["body", "ids", 0])
-    assert_refused(send(client, "PATCH", f"/api/demos/{demo.id}", '{"notes": "a\\u0000b"}'), 422, ["body", "notes"])
-    lone_surrogate = send(client, "PATCH", f"/api/demos/{demo.id}", '{"operator": "\\ud800"}')
+    assert_refused(
+        send(module_client, "POST", "/api/demos/bulk/exclude", f'{{"ids": [{huge}]}}'), 422, ["body", "ids", 0]
+    )
+    assert_refused(
+        send(module_client, "PATCH", f"/api/demos/{demo.id}", '{"notes": "a\\u0000b"}'), 422, ["body", "notes"]
+    )
+    lone_surrogate = send(module_client, "PATCH", f"/api/demos/{demo.id}", '{"operator": "\\ud800"}')
     assert_refused(lone_surrogate, 422, ["body", "operator"])
-    assert_refused(client.get(f"/api/demos?offset={huge}"), 422, ["query", "offset"])
-    assert_refused(client.get("/api/demos?operator=a%00b"), 422, ["query", "operator"])
-    after = client.get(f"/api/demos/{demo.id}").json()
-    assert (after["notes"], after["operator"], after["excluded"]) == ("as it was", "steady", False)
+    assert_refused(module_client.get(f"/api/demos?offset={huge}"), 422, ["query", "offset"])
+    assert_refused(module_client.get("/api/demos?operator=a%00b"), 422, ["query", "operator"])
+    assert kept(module_client, demo.id) == KEPT
 
 
 def test_a_float_query_parameter_refuses_nan_and_infinity(settings):
@@ -80,10 +103,12 @@ def test_a_float_query_parameter_refuses_nan_and_infinity(settings):
             assert_refused(client.get(f"/api/scale?factor={text}"), 422, ["query", "factor"])
 
 
-def test_an_input_that_cannot_be_echoed_is_described_not_a_500(client):
+def test_an_input_that_cannot_be_echoed_is_described_not_a_500(module_client):
     """Bytes that are not UTF-8, where a JSON body was expected: FastAPI's 422 handler
     tried to echo them and failed."""
-    response = client.post("/api/demos/bulk/tags", content=b"\xff\xfe\x00", headers={"content-type": "text/plain"})
+    response = module_client.post(
+        "/api/demos/bulk/tags", content=b"\xff\xfe\x00", headers={"content-type": "text/plain"}
+    )
     assert_refused(response, 422, ["body"])
     assert response.json()["detail"][0]["input"] == "3 bytes"
 
@@ -112,15 +137,14 @@ def test_wrongly_typed_fields_answer_422_and_change_nothing(client, add_demo):
     assert client.patch(f"/api/demos/{demo.id}", json={"rating": 5, "excluded": True}).json()["rating"] == 5
 
 
-def test_numbers_and_times_in_the_url_are_written_as_such(client, add_demo):
-    demo = add_demo()
+def test_numbers_and_times_in_the_url_are_written_as_such(module_client, demo):
     for path in (f"/api/demos/{demo.id}.0", f"/api/demos/{demo.id}_0", "/api/demos/true"):
-        assert_refused(client.get(path), 422, ["path", "demo_id"])
+        assert_refused(module_client.get(path), 422, ["path", "demo_id"])
     for query, name in (("limit=1.0", "limit"), ("limit=true", "limit"), ("created_before=0.5", "created_before")):
-        assert_refused(client.get(f"/api/demos?{query}"), 422, ["query", name])
-    assert_refused(client.get("/api/demos?created_after=1700000000"), 422, ["query", "created_after"])
-    assert client.get(f"/api/demos/{demo.id}").status_code == 200
-    found = client.get("/api/demos?created_after=2000-01-01&created_before=2999-01-01T00:00:00Z&limit=5").json()
+        assert_refused(module_client.get(f"/api/demos?{query}"), 422, ["query", name])
+    assert_refused(module_client.get("/api/demos?created_after=1700000000"), 422, ["query", "created_after"])
+    assert module_client.get(f"/api/demos/{demo.id}").status_code == 200
+    found = module_client.get("/api/demos?created_after=2000-01-01&created_before=2999-01-01T00:00:00Z&limit=5").json()
     assert found["total"] == 1
 
 
@@ -129,11 +153,9 @@ def test_numbers_and_times_in_the_url_are_written_as_such(client, add_demo):
 
 @pytest.mark.both_databases
 @pytest.mark.parametrize("field", ["excluded", "operator", "notes", "tags"])
-def test_null_in_a_field_that_is_not_nullable_answers_422(client, add_demo, field):
-    demo = add_demo(tags=["kept"], notes="kept", operator="ana")
-    assert_refused(client.patch(f"/api/demos/{demo.id}", json={field: None}), 422, ["body", field])
-    after = client.get(f"/api/demos/{demo.id}").json()
-    assert (after["tags"], after["notes"], after["operator"], after["excluded"]) == (["kept"], "kept", "ana", False)
+def test_null_in_a_field_that_is_not_nullable_answers_422(module_client, demo, field):
+    assert_refused(module_client.patch(f"/api/demos/{demo.id}", json={field: None}), 422, ["body", field])
+    assert kept(module_client, demo.id) == KEPT
 
 
 def test_null_rating_clears_the_rating(client, add_demo):
@@ -142,8 +164,8 @@ def test_null_rating_clears_the_rating(client, add_demo):
     assert response.status_code == 200 and response.json()["rating"] is None
 
 
-def test_the_spec_shows_patch_fields_as_optional_not_nullable(client):
-    schema = client.get("/openapi.json").json()["components"]["schemas"]["DemoUpdate"]["properties"]
+def test_the_spec_shows_patch_fields_as_optional_not_nullable(module_client):
+    schema = module_client.get("/openapi.json").json()["components"]["schemas"]["DemoUpdate"]["properties"]
     assert schema["excluded"] == {"title": "Excluded", "type": "boolean"}
     assert {"type": "null"} in schema["rating"]["anyOf"]
 
@@ -181,9 +203,9 @@ PPO = {"algo": "ppo", "task": "base"}
         ({"kind": "eval", "task": "base", "config": {"operator": "nobody"}}, ["body", "config", "operator"]),
     ],
 )
-def test_a_bad_job_config_field_answers_422_naming_it_and_queues_nothing(client, body, loc):
-    assert_refused(client.post("/api/jobs", json=body), 422, loc)
-    assert jobs_queued(client) == 0
+def test_a_bad_job_config_field_answers_422_naming_it_and_queues_nothing(module_client, body, loc):
+    assert_refused(module_client.post("/api/jobs", json=body), 422, loc)
+    assert jobs_queued(module_client) == 0
 
 
 @pytest.mark.parametrize(
@@ -195,9 +217,9 @@ def test_a_bad_job_config_field_answers_422_naming_it_and_queues_nothing(client,
         ('{"algo": "ppo", "task": "base", "config": {"td3": {"tau": -Infinity}}}', ["td3", "tau"]),
     ],
 )
-def test_a_non_finite_number_in_a_job_config_answers_422_and_queues_nothing(client, text, loc):
-    assert_refused(send(client, "POST", "/api/jobs", text), 422, ["body", "config", *loc])
-    assert jobs_queued(client) == 0
+def test_a_non_finite_number_in_a_job_config_answers_422_and_queues_nothing(module_client, text, loc):
+    assert_refused(send(module_client, "POST", "/api/jobs", text), 422, ["body", "config", *loc])
+    assert jobs_queued(module_client) == 0
 
 
 def test_a_good_config_is_queued_with_its_validated_values(client):
@@ -237,10 +259,10 @@ def test_import_tags_are_checked_before_the_upload_is_read(client):
 # -- body limits ---------------------------------------------------------------------------
 
 
-def test_a_json_body_over_1_mib_answers_413_declared_or_chunked(client):
+def test_a_json_body_over_1_mib_answers_413_declared_or_chunked(module_client):
     big = json.dumps({"ids": [1] * (JSON_BODY_MAX_BYTES // 3)}).encode()
     assert len(big) > JSON_BODY_MAX_BYTES
-    declared = client.post("/api/demos/bulk/exclude", content=big, headers=JSON)
+    declared = module_client.post("/api/demos/bulk/exclude", content=big, headers=JSON)
     assert_refused(declared, 413)
     assert "1.0 MiB" in declared.json()["detail"]
 
@@ -248,12 +270,11 @@ def test_a_json_body_over_1_mib_answers_413_declared_or_chunked(client):
         for start in range(0, len(big), 64 * 1024):
             yield big[start : start + 64 * 1024]
 
-    assert_refused(client.post("/api/demos/bulk/exclude", content=chunks(), headers=JSON), 413)
+    assert_refused(module_client.post("/api/demos/bulk/exclude", content=chunks(), headers=JSON), 413)
 
 
-def test_a_body_sent_to_a_route_that_takes_none_is_capped_small(client, add_demo):
-    demo = add_demo()
-    response = client.post(f"/api/demos/{demo.id}/restore", content=b"x" * (65 * 1024))
+def test_a_body_sent_to_a_route_that_takes_none_is_capped_small(module_client, demo):
+    response = module_client.post(f"/api/demos/{demo.id}/restore", content=b"x" * (65 * 1024))
     assert_refused(response, 413)
 
 
@@ -270,8 +291,8 @@ def test_a_body_sent_to_a_route_that_takes_none_is_capped_small(client, add_demo
         ("POST", "/api/health", "GET"),
     ],
 )
-def test_405_lists_every_method_the_path_takes(client, method, path, allow):
-    response = client.request(method, path)
+def test_405_lists_every_method_the_path_takes(module_client, method, path, allow):
+    response = module_client.request(method, path)
     assert_refused(response, 405)
     assert response.headers["allow"] == allow
     assert response.json() == {"detail": "Method Not Allowed"}
@@ -298,8 +319,8 @@ def test_an_unknown_api_path_answers_json_404_even_beside_the_ui(studio, tmp_pat
 # -- the spec tells the truth --------------------------------------------------------------
 
 
-def test_the_spec_documents_the_4xx_each_operation_answers(client):
-    spec = client.get("/openapi.json").json()
+def test_the_spec_documents_the_4xx_each_operation_answers(module_client):
+    spec = module_client.get("/openapi.json").json()
     error, invalid = "#/components/schemas/ErrorDetail", "#/components/schemas/InvalidInput"
     for path, operations in spec["paths"].items():
         for method, operation in operations.items():

@@ -169,8 +169,11 @@ def studio_up(tmp_path_factory) -> Iterator[Studio]:
     stop_studio(process)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser() -> Iterator[object]:
+    """One Chromium per test process (pytest-xdist's worker), shared by its browser files:
+    starting it takes seconds, and each test's page has a context of its own (cookies,
+    storage, init scripts), so no test sees another's."""
     from playwright.sync_api import expect, sync_playwright
 
     expect.set_options(timeout=PATIENCE_MS)
