@@ -583,8 +583,16 @@ def test_an_agent_that_answers_a_run_with_an_error_fails_it(client, add_policy):
         assert client.post(f"/api/robots/{robot_id}/run", json={"start": "P2"}).status_code == 201  # free again
 
 
-def test_runs_that_a_stopped_server_left_running_are_failed_on_restart(tmp_path):
-    settings = Settings(data_dir=tmp_path / "data")
+def migrated_data_dir(tmp_path: Path, sqlite_template: Path) -> Path:
+    """A data folder holding a copy of the migrated SQLite database (migrating takes longer)."""
+    data_dir = tmp_path / "data"
+    data_dir.mkdir()
+    shutil.copyfile(sqlite_template, data_dir / "studio.db")
+    return data_dir
+
+
+def test_runs_that_a_stopped_server_left_running_are_failed_on_restart(tmp_path, sqlite_template):
+    settings = Settings(data_dir=migrated_data_dir(tmp_path, sqlite_template))
     with LoopbackClient(create_app(settings)) as client:
         from app.robots.runs import RunStore
 
@@ -662,10 +670,9 @@ def test_the_robot_routes_are_in_the_openapi_spec_with_their_models(client):
     assert "not ready" in paths["/api/robots/{robot_id}/deploy"]["post"]["responses"]["409"]["description"]
 
 
-def test_a_robot_that_stops_heartbeating_shows_offline_while_still_connected(tmp_path):
-    with LoopbackClient(
-        create_app(Settings(data_dir=tmp_path / "data", agent_heartbeat_s=0.2)), base_url="http://127.0.0.1"
-    ) as client:
+def test_a_robot_that_stops_heartbeating_shows_offline_while_still_connected(tmp_path, sqlite_template):
+    settings = Settings(data_dir=migrated_data_dir(tmp_path, sqlite_template), agent_heartbeat_s=0.2)
+    with LoopbackClient(create_app(settings), base_url="http://127.0.0.1") as client:
         robot_id, token = register(client)
         with client.websocket_connect("/ws/agent", headers=bearer(token)) as ws:
             assert hello(ws)["heartbeat_s"] == 0.2

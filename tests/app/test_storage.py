@@ -190,8 +190,14 @@ def test_storage_settings_and_their_validation(monkeypatch: pytest.MonkeyPatch, 
 
 
 @pytest.fixture
-def s3_settings(tmp_path: Path, s3_endpoint: str, s3_bucket: str) -> Settings:
-    return Settings(data_dir=tmp_path / "data", storage_url=f"s3://{s3_bucket}/studio", s3_endpoint_url=s3_endpoint)
+def s3_settings(settings: Settings, s3_endpoint: str, s3_bucket: str) -> Settings:
+    """The test's settings (a data folder on a migrated database) with its files on S3."""
+    return Settings(
+        data_dir=settings.data_dir,
+        database_url=settings.database_url,
+        storage_url=f"s3://{s3_bucket}/studio",
+        s3_endpoint_url=s3_endpoint,
+    )
 
 
 @pytest.fixture
