@@ -27,8 +27,21 @@ TASKS = ("base", "full")
 OBS_ATOL = 1e-6
 INFO_ATOL = 1e-9
 MAX_STEPS = 600
-"""Episodes of at most 20 s, so that runs see timeouts as well as shots and failures."""
+"""Episodes of at most 20 s (timeouts: `test_timeouts_are_truncations_with_the_final_observation`)."""
+STEPS_AFTER_THE_ENDS = 30
+"""The side-by-side run goes on this long once every env has ended an episode (a shot or a
+failure) and one env a second (~340 to ~600 steps from the start specs), so that the envs'
+next episodes run too. Every reward term is compared on every step, so a wrong one shows
+on the first; a wrong end, reset or terminal observation where the first episodes end."""
 INFO_GROUPS = ("framing", "robot", "turret", "reward_terms")
+
+
+def assert_close(actual, expected, atol: float, err_msg: str = "") -> None:
+    """`np.testing.assert_allclose`, its message included, at an eighth of its cost when the
+    two agree (as they do on each of the many thousand values a side-by-side run compares)."""
+    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    if actual.shape != expected.shape or not np.all(np.abs(actual - expected) <= atol + 1e-7 * np.abs(expected)):
+        np.testing.assert_allclose(actual, expected, atol=atol, err_msg=err_msg)
 
 
 def reference(n: int, task: str, start: str, info: str = "full") -> DummyVecEnv:
@@ -53,17 +66,21 @@ def assert_infos_match(expected: dict, actual: dict) -> None:
         assert actual[group].keys() == expected[group].keys()
     assert actual["framing"]["visible"] == expected["framing"]["visible"]
     names = [(group, name) for group in INFO_GROUPS for name in expected[group]]
-    np.testing.assert_allclose(
+    assert_close(
         [float(actual[group][name]) for group, name in names],
         [float(expected[group][name]) for group, name in names],
         atol=INFO_ATOL,
         err_msg=str(names),
     )
     if "terminal_observation" in expected:
-        np.testing.assert_allclose(actual["terminal_observation"], expected["terminal_observation"], atol=OBS_ATOL)
+        assert_close(actual["terminal_observation"], expected["terminal_observation"], atol=OBS_ATOL)
 
 
 def run_side_by_side(task: str, start: str, n: int = 6, steps: int = 900, seed: int = 11):
+    """Step `n` single envs and the batch together with the same actions, comparing all
+    they return, until every env has ended an episode, one env two, and
+    `STEPS_AFTER_THE_ENDS` more steps have run (at most `steps`). The (step, env, outcome)
+    of every end."""
     single, batched = (
         reference(n, task, start),
         BatchedDollyInVecEnv(n, task=task, start=start, info="full", max_steps=MAX_STEPS),
@@ -77,17 +94,23 @@ def run_side_by_side(task: str, start: str, n: int = 6, steps: int = 900, seed: 
     expert, rng, state = ScriptedExpert(task, "none"), np.random.default_rng(seed), None
     starts = np.ones(n, dtype=bool)
     ends: list[tuple[int, int, str]] = []
+    last_step = steps - 1
     for step in range(steps):
         actions, state = actions_for(obs_single, expert, state, starts, rng)
         obs_single, rewards_single, dones_single, infos_single = single.step(actions)
         obs_batched, rewards_batched, dones_batched, infos_batched = batched.step(actions)
-        np.testing.assert_allclose(obs_batched, obs_single, atol=OBS_ATOL)
-        np.testing.assert_allclose(rewards_batched, rewards_single, atol=OBS_ATOL)
+        assert_close(obs_batched, obs_single, atol=OBS_ATOL)
+        assert_close(rewards_batched, rewards_single, atol=OBS_ATOL)
         np.testing.assert_array_equal(dones_batched, dones_single)
         for expected, actual in zip(infos_single, infos_batched, strict=True):
             assert_infos_match(expected, actual)
         ends += [(step, index, infos_single[index]["outcome"]) for index in np.flatnonzero(dones_single)]
         starts = dones_single  # the expert forgets the finished episodes
+        episodes = np.bincount([index for _, index, _ in ends], minlength=n)
+        if last_step == steps - 1 and episodes.min() >= 1 and episodes.max() >= 2:
+            last_step = min(last_step, step + STEPS_AFTER_THE_ENDS)
+        if step == last_step:
+            break
     single.close()
     batched.close()
     return ends
@@ -100,9 +123,10 @@ def test_the_batch_and_single_envs_agree_step_by_step_for_every_start(task, star
     outcomes = {outcome for _, _, outcome in ends}
     assert "success" in outcomes, outcomes
     assert outcomes & {"subject_lost", "too_close", "left_arena"}, outcomes
-    # Episodes ended at different steps in different envs, and each env was reset and
-    # carried on (several episodes per env).
+    # Episodes ended at different steps in different envs, and every env was reset and
+    # carried on (some envs ended several episodes).
     assert len({step for step, _, _ in ends}) > 3
+    assert {index for _, index, _ in ends} == set(range(6))
     assert len(ends) > 6
 
 

@@ -9,14 +9,27 @@ from imitation.data import rollout
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from robot.envs.dolly_in import DollyInEnv
-from robot.evaluation import run_episode, summarize
+from robot.evaluation import EpisodeResult, run_episode, run_episodes, summarize
 from robot.expert import DEFAULT_OPERATOR, OPERATORS, ScriptedExpert
 from robot.starts import START_POSITIONS
 
-EPISODES = {"kinematic": (20, 100), "bullet": (5, 30)}
-"""(episodes per start P1..P5, random-start episodes) per dynamics. The bullet model steps
-physics at 240 Hz, ten times the kinematic model's cost: it gets fewer episodes here, and
-`dolly sim --dynamics bullet --episodes 100` measures its full rates (docs/task.md)."""
+EPISODES = {"kinematic": (20, 100), "bullet": (3, 15)}
+"""(episodes per start P1..P5, random-start episodes) per dynamics. The kinematic ones run
+at once on the batched env (`run_episodes`: the kinematic dynamics and analytic sensor
+that tests/robot/test_batched_env.py holds step for step to the single env's), in the
+time of the longest. The bullet model has only the single env and steps physics at
+240 Hz: it gets a sample here (every start, and the threshold, the same), and docs/task.md
+("How well it does") has its full rates, 100% from every start over 20 episodes each and
+100 random starts, from `dolly sim --dynamics bullet --start S --episodes 20`."""
+
+
+def expert_results(make_env, task: str, dynamics: str, plan: list[tuple[str, int]], seed: int) -> list[EpisodeResult]:
+    """The steady operator's episodes of `plan` ((start, seed) pairs), one expert for all."""
+    expert = ScriptedExpert(task, DEFAULT_OPERATOR, seed=seed)
+    if dynamics == "kinematic":
+        return run_episodes(expert, task, plan)
+    env = make_env(task=task, dynamics=dynamics)
+    return [run_episode(env, expert, seed=episode_seed, start=start)[0] for start, episode_seed in plan]
 
 
 @pytest.mark.slow
@@ -25,14 +38,15 @@ physics at 240 Hz, ten times the kinematic model's cost: it gets fewer episodes 
 def test_expert_completes_the_shot_from_every_start(make_env, task, dynamics):
     """>= 95% from each of P1..P5, >= 90% of the random starts."""
     per_start, random_starts = EPISODES[dynamics]
-    env = make_env(task=task, dynamics=dynamics)
+    plan = [(start, 100 + i) for start in START_POSITIONS for i in range(per_start)]
+    results = expert_results(make_env, task, dynamics, plan, seed=11)
     for start in START_POSITIONS:
-        expert = ScriptedExpert(task, DEFAULT_OPERATOR, seed=11)
-        results = [run_episode(env, expert, seed=100 + i, start=start)[0] for i in range(per_start)]
-        assert summarize(results)["success_rate"] >= 0.95, (start, summarize(results)["outcomes"])
-    expert = ScriptedExpert(task, DEFAULT_OPERATOR, seed=12)
-    results = [run_episode(env, expert, seed=1000 + i, start="random")[0] for i in range(random_starts)]
-    summary = summarize(results)
+        from_start = summarize(r for r, (s, _) in zip(results, plan, strict=True) if s == start)
+        assert from_start["episodes"] == per_start
+        assert from_start["success_rate"] >= 0.95, (start, from_start["outcomes"])
+    plan = [("random", 1000 + i) for i in range(random_starts)]
+    summary = summarize(expert_results(make_env, task, dynamics, plan, seed=12))
+    assert summary["episodes"] == random_starts
     assert summary["success_rate"] >= 0.90, summary["outcomes"]
     # A completed dolly-in ends on the framing targets, not just somewhere big enough.
     assert summary["mean_final_area_error"] < 0.5
@@ -40,10 +54,9 @@ def test_expert_completes_the_shot_from_every_start(make_env, task, dynamics):
 
 
 @pytest.mark.parametrize("operator", tuple(OPERATORS))
-def test_every_operator_completes_the_shot(make_env, operator):
-    env = make_env(task="full")
+def test_every_operator_completes_the_shot(operator):
     expert = ScriptedExpert("full", operator, seed=3)
-    results = [run_episode(env, expert, seed=s, start="random")[0] for s in range(10)]
+    results = run_episodes(expert, "full", [("random", s) for s in range(10)])
     assert summarize(results)["success_rate"] == 1.0
 
 
@@ -81,11 +94,10 @@ def test_operator_model_delays_smooths_and_varies_the_sticks(make_env):
     np.testing.assert_array_equal(human_actions, np.array(replay.actions))
 
 
-def test_approach_speed_style_changes_the_pace(make_env):
-    env = make_env(task="base", start="P3")
+def test_approach_speed_style_changes_the_pace():
     lengths = {}
     for operator in ("eager", "cautious"):
-        results = [run_episode(env, ScriptedExpert("base", operator, seed=s), seed=s)[0] for s in range(3)]
+        results = run_episodes(ScriptedExpert("base", operator, seed=0), "base", [("P3", s) for s in range(3)])
         lengths[operator] = np.mean([r.length for r in results])
     assert lengths["eager"] < 0.8 * lengths["cautious"]
 
