@@ -90,6 +90,22 @@ def save_take(
     return studio.library.add(take, task, **metadata)
 
 
+@pytest.fixture(scope="module")
+def cheap_hashing() -> Iterator[None]:
+    """argon2 at its cheapest, for a module that signs in and makes users by the dozen: the
+    real cost (64 MiB and three passes a hash) is app.accounts.passwords', and what such a
+    module tests is who may do what, not how slow a guess is."""
+    from argon2 import PasswordHasher
+
+    from app.accounts import passwords
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(passwords, "_hasher", PasswordHasher(time_cost=1, memory_cost=8, parallelism=1))
+        passwords.dummy_hash.cache_clear()
+        yield
+    passwords.dummy_hash.cache_clear()
+
+
 @pytest.fixture
 def add_demo(studio: Studio, expert_takes) -> Callable[..., Demo]:
     """Save a recorded take into the test's library: add_demo(task, index, **metadata)."""

@@ -26,7 +26,8 @@ from dolly.cli import main as dolly
 from tests.app.conftest import api_on
 from tests.loopback import LoopbackClient
 
-pytestmark = pytest.mark.both_databases  # SQLite and PostgreSQL
+# SQLite and PostgreSQL; argon2 at its cheapest (the tests make users and sign in by the dozen)
+pytestmark = [pytest.mark.both_databases, pytest.mark.usefixtures("cheap_hashing")]
 
 OWN_ORIGIN = "http://127.0.0.1"
 EVIL = "http://evil.example"
