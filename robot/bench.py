@@ -3,6 +3,11 @@
 Each figure is printed next to gymnasium's `Pendulum-v1` steps per second measured
 right before it in the same process, so that runs on a busy, shared machine can be
 compared by their ratio. The process pins itself to one core.
+
+Every figure is measured over at least `seconds` and at least a number of calls (2,000
+env steps, 100 with an image sensor, 200 batched steps, 30 rendered frames, 2,000
+Pendulum steps), so a short run still averages over many calls; `min_calls` replaces
+those counts (a smoke run of the command, not a measurement).
 """
 
 from __future__ import annotations
@@ -67,16 +72,17 @@ def _env_stepper(env: gym.Env, seed: int) -> Callable[[], None]:
     return step
 
 
-def pendulum_rate(seconds: float) -> float:
+def pendulum_rate(seconds: float, min_calls: int | None = None) -> float:
     env = gym.make("Pendulum-v1")
     try:
-        return _rate(_env_stepper(env, 0), 2000, seconds)
+        return _rate(_env_stepper(env, 0), min_calls or 2000, seconds)
     finally:
         env.close()
 
 
-def bench_env(task: str = "base", seconds: float = 2.0, seed: int = 0) -> dict[str, Any]:
-    """Measure every dynamics x sensor pair and both render sizes; returns the report."""
+def bench_env(task: str = "base", seconds: float = 2.0, seed: int = 0, min_calls: int | None = None) -> dict[str, Any]:
+    """Measure every dynamics x sensor pair and both render sizes; returns the report.
+    `min_calls` replaces each figure's least number of calls (module docstring)."""
     core = _pin_to_one_core()
     try:
         import cv2
@@ -96,10 +102,10 @@ def bench_env(task: str = "base", seconds: float = 2.0, seed: int = 0) -> dict[s
     }
     for dynamics in DYNAMICS_NAMES:
         for sensor in SENSOR_NAMES:
-            baseline = pendulum_rate(seconds / 2)
+            baseline = pendulum_rate(seconds / 2, min_calls)
             env = gym.make(ENV_IDS[task], dynamics=dynamics, sensor=sensor)
             image_sensor = sensor != "analytic"
-            rate = _rate(_env_stepper(env, seed), 100 if image_sensor else 2000, seconds)
+            rate = _rate(_env_stepper(env, seed), min_calls or (100 if image_sensor else 2000), seconds)
             env.close()
             goal = GOALS_STEPS_PER_S.get((dynamics, sensor))
             report["env_steps"].append(
@@ -113,18 +119,18 @@ def bench_env(task: str = "base", seconds: float = 2.0, seed: int = 0) -> dict[s
                     "goal_met": None if goal is None else rate >= goal,
                 }
             )
-    report["batched"] = bench_batched(task, seconds, seed)
+    report["batched"] = bench_batched(task, seconds, seed, min_calls)
     env = gym.make(ENV_IDS[task])
     env.reset(seed=seed)
     unwrapped = env.unwrapped
     assert isinstance(unwrapped, DollyInEnv)
     for width, height in RENDER_SIZES:
-        baseline = pendulum_rate(seconds / 2)
+        baseline = pendulum_rate(seconds / 2, min_calls)
 
         def render(width: int = width, height: int = height) -> None:
             unwrapped.render_camera(width, overlay=True, height_px=height)
 
-        fps = _rate(render, 30, seconds)
+        fps = _rate(render, min_calls or 30, seconds)
         report["render"].append(
             {
                 "width": width,
@@ -138,7 +144,7 @@ def bench_env(task: str = "base", seconds: float = 2.0, seed: int = 0) -> dict[s
     return report
 
 
-def bench_batched(task: str, seconds: float, seed: int) -> list[dict[str, Any]]:
+def bench_batched(task: str, seconds: float, seed: int, min_calls: int | None = None) -> list[dict[str, Any]]:
     """Env steps per second of the batched env (robot.envs.vec_env) at each of BATCH_SIZES
     robots, through its VecEnv face (auto-resets and infos included), next to the single
     env (kinematic, analytic, minimal infos) measured right before it."""
@@ -147,14 +153,14 @@ def bench_batched(task: str, seconds: float, seed: int) -> list[dict[str, Any]]:
     rows = []
     for size in BATCH_SIZES:
         single = DollyInEnv(task=task, info="minimal")
-        single_rate = _rate(_env_stepper(single, seed), 2000, seconds / 2)
+        single_rate = _rate(_env_stepper(single, seed), min_calls or 2000, seconds / 2)
         venv = BatchedDollyInVecEnv(size, task=task)
         venv.seed(seed)
         venv.reset()
         shape = venv.action_space.shape or ()
         actions = np.random.default_rng(seed).uniform(-1, 1, size=(64, size, *shape)).astype(np.float32)
         step = _batch_stepper(venv, actions)
-        rate = _rate(step, 200, seconds) * size
+        rate = _rate(step, min_calls or 200, seconds) * size
         goal = BATCHED_GOAL_RATIO.get(size)
         rows.append(
             {

@@ -32,6 +32,12 @@ def add_bench_targets(targets: argparse._SubParsersAction) -> None:
     env = targets.add_parser("env", help="env steps/s per dynamics x sensor, and render frames/s")
     env.add_argument("--task", choices=("base", "full"), default="base")
     env.add_argument("--seconds", type=float, default=2.0, help="measuring time per figure")
+    env.add_argument(
+        "--min-calls",
+        type=positive_int,
+        help="least calls per figure, instead of each figure's own (2,000 env steps, 100 with an image "
+        "sensor, 200 batched steps, 30 frames): a quick smoke run, not a measurement",
+    )
     env.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     env.set_defaults(handler=_run_bench_env)
 
@@ -185,7 +191,7 @@ def _sim_table(summary: dict[str, Any], results: Sequence[Any]) -> str:
 def _run_bench_env(args: argparse.Namespace) -> int:
     from robot.bench import bench_env, format_report
 
-    report = bench_env(task=args.task, seconds=args.seconds)
+    report = bench_env(task=args.task, seconds=args.seconds, min_calls=args.min_calls)
     print(format_report(report) if args.table else json.dumps(report, indent=2))
     return 0
 

@@ -1,4 +1,10 @@
-"""The `dolly` command, run as a user runs it: the installed console script."""
+"""The `dolly` command, run as a user runs it: the installed console script.
+
+One smoke run per entry point. The benches run on the smallest budget that still
+exercises every figure they print (`--min-calls`, `--demos`, `--eval-episodes`, seconds or
+minutes): their figures here prove the code path, not a speed; the measured figures come
+from full-size runs in docs/benchmarks.md.
+"""
 
 from __future__ import annotations
 
@@ -61,13 +67,13 @@ def test_sim_json_reports_the_papers_metrics():
 
 def test_sim_table_and_video(tmp_path):
     video = tmp_path / "shot.gif"
-    result = dolly("sim", "--task", "full", "--start", "moderate", "--episodes", "2", "--video", str(video))
+    result = dolly("sim", "--task", "full", "--start", "moderate", "--episodes", "1", "--video", str(video))
     assert result.returncode == 0, result.stderr
     assert "success" in result.stdout and "area err" in result.stdout
     assert str(video) in result.stdout
     with Image.open(video) as gif:
         assert gif.size == (360, 240)
-        assert gif.n_frames > 100  # two whole shots, a frame per control step
+        assert gif.n_frames > 100  # a whole shot (about 400 steps), a frame per control step
 
 
 def test_sim_refuses_bad_arguments():
@@ -88,7 +94,7 @@ def test_sim_runs_with_other_dynamics_and_sensors(dynamics, sensor):
 
 
 def test_bench_env_prints_every_figure_next_to_pendulum():
-    result = dolly("bench", "env", "--seconds", "0.2")
+    result = dolly("bench", "env", "--seconds", "0.01", "--min-calls", "5")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     pairs = {(row["dynamics"], row["sensor"]) for row in report["env_steps"]}
@@ -101,7 +107,7 @@ def test_bench_env_prints_every_figure_next_to_pendulum():
 
 
 def test_bench_realtime_counts_the_runs_the_watchdog_stopped_and_where_the_period_went():
-    result = dolly("bench", "realtime", "--runs", "2", "--load", "1", "--max-seconds", "1", "--nice", "0,5")
+    result = dolly("bench", "realtime", "--runs", "2", "--load", "1", "--max-seconds", "0.5", "--nice", "0,5")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["runs"] == 2 and report["load_processes"] == 1 and report["control_hz"] == 30
@@ -188,10 +194,12 @@ def test_bench_teleop_reports_fps_latency_and_takeovers_next_to_the_socket_round
 
 @pytest.mark.slow
 def test_bench_train_reports_each_learner_next_to_pendulum_and_the_evaluation_time():
-    result = dolly("bench", "train", "--steps", "2048", "--n-envs", "16", "--no-eval-baseline")
+    # 2048 steps: one PPO update (the rollout); 2 demos per task: GAIL's demo batch (512) fits.
+    result = dolly("bench", "train", "--steps", "2048", "--n-envs", "16", "--no-eval-baseline", "--demos", "2")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert [(row["n_envs"], row["n_steps"]) for row in report["rows"]] == [(16, 128)]
+    assert report["demos_per_task"] == 2
     for row in report["rows"]:
         for name in ("pendulum_ppo_fps", "ppo_base_fps", "gail_base_fps", "gail_full_fps"):
             assert row[name] > 0, name
@@ -206,10 +214,11 @@ def test_bench_train_reports_each_learner_next_to_pendulum_and_the_evaluation_ti
 
 
 def test_bench_td3_trains_each_update_ratio_for_the_same_time():
-    result = dolly("bench", "td3", "--minutes", "0.01", "--ratios", "1,0.25")
+    result = dolly("bench", "td3", "--minutes", "0.01", "--ratios", "1,0.25", "--eval-episodes", "5")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert [row["updates_per_env_step"] for row in report["rows"]] == [1.0, 0.25]
+    assert report["eval_episodes"] == 5
     assert all(row["env_steps"] > 0 and 0.0 <= row["success_rate"] <= 1.0 for row in report["rows"])
     assert report["best_updates_per_env_step"] in (1.0, 0.25)
     refused = dolly("bench", "td3", "--ratios", "1,nan")

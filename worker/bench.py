@@ -7,7 +7,9 @@ same run (the ceiling: the cheapest env there is), at several `n_envs`; the time
 Same settings: the defaults of `app.jobs.learners` (lr 1e-4, minibatch 64, 5 epochs, one torch
 thread) with a rollout of 2,048 transitions per update however many envs share it
 (`n_steps` = 2048 / n_envs), so every row does the same gradient work per step and only
-the collection differs. GAIL learns from 25 scripted-expert demos (high diversity).
+the collection differs. GAIL learns from 25 scripted-expert demos per task (high
+diversity; `demos`). `bench_td3` evaluates each policy on the paper's 100 episodes
+(`eval_episodes`: fewer for a smoke run).
 """
 
 from __future__ import annotations
@@ -111,12 +113,12 @@ def _learning_run(task: str, steps: int, seed: int, n_envs: int, demos: list[Any
     }
 
 
-def _td3_row(ratio: float, minutes: float, seed: int, workdir: Path) -> dict[str, Any]:
-    """TD3 trained for `minutes` of wall time with `ratio` gradient updates per env step."""
+def _td3_row(ratio: float, minutes: float, seed: int, workdir: Path, eval_episodes: int) -> dict[str, Any]:
+    """TD3 trained for `minutes` of wall time with `ratio` gradient updates per env step,
+    then evaluated on `eval_episodes` episodes in the evaluation's mix of starts."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     from app.jobs.learners import TD3Config
-    from app.jobs.scoring import EvalConfig
     from app.jobs.train import TrainConfig
     from worker.algorithms.common import make_venv
     from worker.algorithms.td3 import TD3Learner
@@ -138,7 +140,7 @@ def _td3_row(ratio: float, minutes: float, seed: int, workdir: Path) -> dict[str
     start = time.perf_counter()
     model.learn(10**9, callback=UntilDeadline())
     seconds = time.perf_counter() - start
-    overall = evaluate(lambda: sb3_policy_callable(model.policy), "base", EvalConfig())["overall"]
+    overall = evaluate(lambda: sb3_policy_callable(model.policy), "base", _eval_config(eval_episodes))["overall"]
     venv.close()
     return {
         "updates_per_env_step": config.td3.gradient_steps / per_collection,
@@ -151,21 +153,37 @@ def _td3_row(ratio: float, minutes: float, seed: int, workdir: Path) -> dict[str
     }
 
 
+def _eval_config(episodes: int) -> Any:
+    """The evaluation's mix of starts (a fifth each from left, centre and right, the rest
+    random) at `episodes` episodes: 100 is `EvalConfig()` itself."""
+    from app.jobs.scoring import EvalConfig
+
+    default = EvalConfig()
+    if episodes == default.episodes:
+        return default
+    return EvalConfig(episodes=episodes, per_canonical_start=episodes * default.per_canonical_start // default.episodes)
+
+
 def bench_td3(
-    minutes: float = 3.0, ratios: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125), seed: int = 0
+    minutes: float = 3.0,
+    ratios: tuple[float, ...] = (1.0, 0.5, 0.25, 0.125),
+    seed: int = 0,
+    eval_episodes: int = 100,
 ) -> dict[str, Any]:
     """`dolly bench td3`: TD3 on Base for the same wall time at each update ratio, each
-    policy evaluated on the 100 episodes: which ratio learns most per second."""
+    policy evaluated on `eval_episodes` episodes (the paper's 100): which ratio learns
+    most per second."""
     import torch
 
     from app.jobs.train import TrainConfig
 
     torch.set_num_threads(TrainConfig(algo="td3", task="base").torch_threads)
     with tempfile.TemporaryDirectory(prefix="dolly-bench-td3-") as folder:
-        rows = [_td3_row(ratio, minutes, seed, Path(folder) / f"td3-{ratio}") for ratio in ratios]
+        rows = [_td3_row(ratio, minutes, seed, Path(folder) / f"td3-{ratio}", eval_episodes) for ratio in ratios]
     best = max(rows, key=lambda row: (row["success_rate"], row["mean_return"]))
     return {
         "minutes_per_ratio": minutes,
+        "eval_episodes": eval_episodes,
         "seed": seed,
         "rows": rows,
         "best_updates_per_env_step": best["updates_per_env_step"],
@@ -175,7 +193,7 @@ def bench_td3(
 def format_td3_report(report: dict[str, Any]) -> str:
     lines = [
         f"TD3 on DollyIn-Base-v0, {report['minutes_per_ratio']:g} min of training per update ratio, "
-        "evaluated on 100 episodes",
+        f"evaluated on {report['eval_episodes']} episodes",
         f"{'updates/step':>12} {'env steps':>10} {'steps/s':>8} {'success':>8} {'return':>8}",
     ]
     for row in report["rows"]:
@@ -194,8 +212,11 @@ def bench_train(
     eval_one_by_one: bool = True,
     learn_steps: int = 0,
     learn_n_envs: tuple[int, ...] = (),
+    demos: int = 25,
 ) -> dict[str, Any]:
-    """Every figure of the module docstring; see `format_train_report` for the table."""
+    """Every figure of the module docstring; see `format_train_report` for the table.
+    `demos`: the scripted-expert demos per task that GAIL learns from (recorded first,
+    and the BC warm start's work grows with them)."""
     import torch
 
     from app.core.config import Settings
@@ -204,12 +225,18 @@ def bench_train(
     from app.studio import Studio
 
     torch.set_num_threads(TrainConfig(algo="ppo", task="base").torch_threads)
-    report: dict[str, Any] = {"steps_per_run": steps, "rollout": ROLLOUT_TRANSITIONS, "goals": GOALS, "rows": []}
+    report: dict[str, Any] = {
+        "steps_per_run": steps,
+        "rollout": ROLLOUT_TRANSITIONS,
+        "demos_per_task": demos,
+        "goals": GOALS,
+        "rows": [],
+    }
     with tempfile.TemporaryDirectory(prefix="dolly-bench-train-") as folder:
         root = Path(folder)
         studio = Studio(Settings(data_dir=root / "data"))
-        demos = {
-            task: [studio.library.load(d).to_imitation() for d in seed_demos(studio.library, task, 25, "high")]
+        demonstrations = {
+            task: [studio.library.load(d).to_imitation() for d in seed_demos(studio.library, task, demos, "high")]
             for task in ("base", "full")
         }
         studio.close()
@@ -221,7 +248,7 @@ def bench_train(
             row["ppo_base_fps"] = round(fps, 1)
             for task in ("base", "full"):
                 config = _config("gail", task, steps, seed, count, demos=True)
-                row[f"gail_{task}_fps"] = round(_train(config, demos[task], root / f"gail{task}{count}")[0], 1)
+                row[f"gail_{task}_fps"] = round(_train(config, demonstrations[task], root / f"gail{task}{count}")[0], 1)
             pendulum = row["pendulum_ppo_fps"]
             row["ppo_vs_pendulum_ppo"] = round(row["ppo_base_fps"] / pendulum, 3)
             row["gail_base_vs_pendulum_ppo"] = round(row["gail_base_fps"] / pendulum, 3)
@@ -230,7 +257,7 @@ def bench_train(
             report["rows"].append(row)
         report["evaluation"] = _evaluation_seconds(trained.policy, "base", eval_one_by_one)
         report["learning"] = [
-            _learning_run("base", learn_steps, seed, count, demos["base"], root / f"learn{count}")
+            _learning_run("base", learn_steps, seed, count, demonstrations["base"], root / f"learn{count}")
             for count in learn_n_envs
             if learn_steps
         ]
@@ -261,7 +288,8 @@ def format_train_report(report: dict[str, Any]) -> str:
 
     lines = [
         f"training benchmark: {report['steps_per_run']:,} steps per run, {report['rollout']:,} transitions per "
-        "update (n_steps = 2048 / n_envs), minibatch 64, 5 epochs, lr 1e-4, 1 torch thread",
+        "update (n_steps = 2048 / n_envs), minibatch 64, 5 epochs, lr 1e-4, 1 torch thread, "
+        f"GAIL on {report['demos_per_task']} demos per task",
         f"{'n_envs':>6} {'Pendulum PPO':>13} {'Dolly PPO':>10} {'GAIL Base':>10} {'GAIL Full':>10}  "
         "PPO / GAIL Base / GAIL Full vs Pendulum   1M GAIL steps",
     ]

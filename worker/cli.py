@@ -73,11 +73,24 @@ def add_bench_targets(targets: argparse._SubParsersAction) -> None:
     )
     train.add_argument("--learn-steps", type=int, default=0, help="also train GAIL (Base) this long and evaluate it")
     train.add_argument("--learn-n-envs", type=int_list, default=(64,), help="envs of those GAIL runs, e.g. 8,64")
+    train.add_argument(
+        "--demos",
+        type=positive_int,
+        default=25,
+        help="scripted-expert demos per task that GAIL learns from (default 25; 2, the fewest that fill GAIL's "
+        "batch of 512 transitions, makes a quick smoke run)",
+    )
     train.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     train.set_defaults(handler=_run_bench_train)
     td3 = targets.add_parser("td3", help="TD3's update ratio against wall-clock time (Base task)")
     td3.add_argument("--minutes", type=float, default=3.0, help="training time per update ratio")
     td3.add_argument("--ratios", type=float_list, default=(1.0, 0.5, 0.25, 0.125), help="updates per env step")
+    td3.add_argument(
+        "--eval-episodes",
+        type=positive_int,
+        default=100,
+        help="evaluation episodes per policy, in the evaluation's mix of starts (default 100, the paper's)",
+    )
     td3.add_argument("--table", action="store_true", help="print a readable table instead of JSON")
     td3.set_defaults(handler=_run_bench_td3)
     agent = targets.add_parser("agent", help="ONNX inference latency and control-loop jitter on the twin")
@@ -330,6 +343,7 @@ def _run_bench_train(args: argparse.Namespace) -> int:
         eval_one_by_one=not args.no_eval_baseline,
         learn_steps=args.learn_steps,
         learn_n_envs=args.learn_n_envs,
+        demos=args.demos,
     )
     print(format_train_report(report) if args.table else json.dumps(report, indent=2))
     return 0
@@ -338,7 +352,7 @@ def _run_bench_train(args: argparse.Namespace) -> int:
 def _run_bench_td3(args: argparse.Namespace) -> int:
     from worker.bench import bench_td3, format_td3_report
 
-    report = bench_td3(minutes=args.minutes, ratios=args.ratios)
+    report = bench_td3(minutes=args.minutes, ratios=args.ratios, eval_episodes=args.eval_episodes)
     print(format_td3_report(report) if args.table else json.dumps(report, indent=2))
     return 0
 
