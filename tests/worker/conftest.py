@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -149,23 +149,44 @@ def finished(job: dict) -> bool:
     return job["status"] in ("succeeded", "failed", "cancelled")
 
 
-@pytest.fixture(scope="session")
-def paper_demos(tmp_path_factory) -> dict[str, list]:
-    """The 25 high-diversity demos per task that `dolly experiment paper` records."""
-    from app.core.config import Settings
-    from app.jobs.experiment import DIVERSITY_LEVELS
-    from app.library.seeding import seed_demos
-    from app.studio import Studio
-    from worker.experiments import level_seed
+class PaperDemos(Mapping[str, list]):
+    """The 25 high-diversity demos per task that `dolly experiment paper` records, seeded
+    on first use of each task: a module that trains on one task pays for its demos only."""
 
-    studio = Studio(Settings(data_dir=tmp_path_factory.mktemp("paper-demos") / "data"))
-    try:
-        seed = level_seed(DIVERSITY_LEVELS.index("high"))
-        return {
-            task: [
-                studio.library.load(d).to_imitation() for d in seed_demos(studio.library, task, 25, "high", seed=seed)
-            ]
-            for task in ("base", "full")
-        }
-    finally:
-        studio.close()
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.demos: dict[str, list] = {}
+
+    def __getitem__(self, task: str) -> list:
+        if task not in ("base", "full"):
+            raise KeyError(task)
+        if task not in self.demos:
+            self.demos[task] = self._seed(task)
+        return self.demos[task]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(("base", "full"))
+
+    def __len__(self) -> int:
+        return 2
+
+    def _seed(self, task: str) -> list:
+        from app.jobs.experiment import DIVERSITY_LEVELS
+        from app.studio import Studio
+        from worker.experiments import level_seed
+
+        # No flush of the partial take every second: the demos are the same, in half the time.
+        settings = Settings(data_dir=self.folder / task, recorder_flush_steps=10**6)
+        studio = Studio(settings)
+        try:
+            seed = level_seed(DIVERSITY_LEVELS.index("high"))
+            demos = seed_demos(studio.library, task, 25, "high", seed=seed)
+            return [studio.library.load(d).to_imitation() for d in demos]
+        finally:
+            studio.close()
+
+
+@pytest.fixture(scope="session")
+def paper_demos(tmp_path_factory) -> PaperDemos:
+    """The paper's demos of each task (`PaperDemos`), shared by the session."""
+    return PaperDemos(tmp_path_factory.mktemp("paper-demos"))

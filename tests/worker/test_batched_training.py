@@ -89,15 +89,17 @@ def test_a_batched_evaluation_is_the_episode_by_episode_one(task):
 
 
 def test_a_batched_evaluation_of_an_sb3_policy_matches_and_reports_progress():
-    """An SB3 network on 24 observations at once rounds its float32 sums differently
-    from one at a time (1e-7), so episodes agree to that, not to the bit."""
+    """An SB3 network on 6 observations at once rounds its float32 sums differently
+    from one at a time (1e-7), so episodes agree to that, not to the bit. The untrained
+    network's episodes all run to the time limit (1,500 steps), so 6 of them (one from
+    each canonical start, three random) keep the one-by-one side short."""
     import torch
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     env = DollyInEnv(task="base")
     torch.manual_seed(0)
     policy = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 1e-3, net_arch=[64, 64])
-    plan = evaluation_plan(EvalConfig(episodes=24, per_canonical_start=4))
+    plan = evaluation_plan(EvalConfig(episodes=6, per_canonical_start=1))
     one_by_one = [run_episode(env, sb3_policy_callable(policy), seed=seed, start=start)[0] for start, seed in plan]
     seen: list[tuple[int, int]] = []
     at_once = run_episodes(
@@ -105,7 +107,7 @@ def test_a_batched_evaluation_of_an_sb3_policy_matches_and_reports_progress():
     )
     assert [r.outcome for r in at_once] == [r.outcome for r in one_by_one]
     np.testing.assert_allclose([r.episode_return for r in at_once], [r.episode_return for r in one_by_one], atol=1e-4)
-    assert seen[-1] == (24, 24) and [done for done, _ in seen] == sorted(done for done, _ in seen)
+    assert seen[-1] == (6, 6) and [done for done, _ in seen] == sorted(done for done, _ in seen)
 
 
 def test_evaluate_runs_the_kinematic_episodes_at_once_and_bullet_one_by_one():

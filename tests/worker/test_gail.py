@@ -1,4 +1,5 @@
-"""GAIL's parts: what the discriminator sees, the warm-up rounds, the warm start's ablation."""
+"""GAIL's parts: what the discriminator sees, the warm-up rounds, the warm start's ablation,
+and a short run that learns (the runs that frame every shot are in docs/training.md)."""
 
 from __future__ import annotations
 
@@ -137,29 +138,35 @@ def test_each_training_episode_meets_its_own_actuator_offset():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("task", "seed", "steps"), [("full", 0, 60_000), ("base", 1, 80_000)])
-def test_gail_frames_the_shot_in_each_task_at_a_small_budget(paper_demos, task, seed, steps, tmp_path):
-    """GAIL's defaults, the learner a job runs, a pinned seed. Measured (docs/training.md):
-    Full control frames every evaluation shot from 51k steps on every seed, where the
-    defaults before issue 14 framed none by 300k (their warm start alone frames them all,
-    and their first GAIL round lost it); Base from 51k on this seed. The warm start alone
-    frames every Full shot and no Base shot: GAIL adds the centring in Base."""
+def test_gails_rounds_take_its_warm_start_to_the_experts_return(paper_demos, tmp_path):
+    """GAIL's defaults, the learner a job runs, Base control, a pinned seed, 12 rounds.
+
+    In Base the BC warm start completes every shot but slowly (return 4.8 to 8.9 on seeds
+    0-2, the expert's 14.59); a dozen GAIL rounds reach the expert's return, so the
+    discriminator's reward is what the policy learns from (a GAIL that did not learn
+    would end with its warm start). Measured with this test's config (24,576 steps,
+    docs/training.md, "The suite's learning tests"): seeds 0, 1, 2 from 4.78, 8.91, 5.28
+    to 14.59, 14.67, 14.88, every shot completed. Framing every shot takes longer, in
+    both tasks: from 51k steps on every seed (docs/training.md, "GAIL's defaults",
+    measured with `scripts/gail_variants.py`: experiment-sized runs, not tests), and at
+    the presets' budgets in docs/results.md."""
     from app.jobs.train import TrainConfig
+    from robot.expert import ScriptedExpert
     from worker.algorithms import make_learner
     from worker.context import JobContext
     from worker.evaluation import evaluate, sb3_policy_callable
 
     config = TrainConfig(
-        algo="gail", task=task, total_timesteps=steps, seed=seed, dataset_version=1, checkpoint_every=10**9
+        algo="gail", task="base", total_timesteps=24_576, seed=1, dataset_version=1, checkpoint_every=10**9
     )
-    learner = make_learner(config, JobContext(job_id=0, workdir=tmp_path, queue=None), paper_demos[task])
+    learner = make_learner(config, JobContext(job_id=0, workdir=tmp_path, queue=None), paper_demos["base"])
     learner.train()
-    learned = evaluate(lambda: sb3_policy_callable(learner.policy), task, config.eval)["overall"]
-    assert learned["framed_rate"] >= 0.95, learned
-    assert learner.warm_start_metrics is not None and learner.warm_start_metrics["epochs"] == 10
-    from robot.expert import ScriptedExpert
-
-    expert = evaluate(lambda: ScriptedExpert(task, "steady", seed=0), task, config.eval)["overall"]
+    warm = learner.warm_start_metrics
+    assert warm is not None and warm["epochs"] == 10
+    learned = evaluate(lambda: sb3_policy_callable(learner.policy), "base", config.eval)["overall"]
+    assert learned["success_rate"] >= 0.95, learned
+    assert learned["mean_return"] >= warm["mean_return"] + 3, (warm, learned)
+    expert = evaluate(lambda: ScriptedExpert("base", "steady", seed=0), "base", config.eval)["overall"]
     assert learned["mean_return"] >= 0.9 * expert["mean_return"]
 
 
