@@ -39,7 +39,10 @@ def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, 
         jobs[algo] = response.json()["id"]
     scratch = tmp_path / "tmp"
     scratch.mkdir()
-    worker = start_worker("--exit-when-idle", TMPDIR=str(scratch))
+    # One worker for the three train jobs and the three evaluations queued after them: it
+    # waits for the evaluations (a worker that exits when idle could leave before the last).
+    worker = start_worker("--max-jobs", "6", TMPDIR=str(scratch))
+    evals = {}
     for algo, job_id in jobs.items():
         job = wait_for_job(api, job_id, finished)
         assert job["status"] == "succeeded", (algo, job["error"], api.get(f"/api/jobs/{job_id}/logs").json()[-3:])
@@ -75,24 +78,19 @@ def test_tiny_gail_ppo_and_bc_jobs_train_register_and_export(api, library_copy, 
             warm = policy["metrics"]["warm_start"]
             assert warm["epochs"] == 10 and 0 <= warm["framed_rate"] <= warm["success_rate"] <= 1
             assert any(line.startswith("the warm start alone: framed") for line in logs)
+
+        # Each kind of policy evaluates again from its stored file (BC's is a policy file,
+        # which torch's weights-only loading refuses without the types it holds).
+        body = {"kind": "eval", "policy_id": policy["id"], "config": {"eval": TINY["eval"]}}
+        evals[algo] = api.post("/api/jobs", json=body).json()["id"]
+    for algo, job_id in evals.items():
+        job = wait_for_job(api, job_id, finished)
+        assert job["status"] == "succeeded", (algo, job["error"])
     worker.wait(timeout=60)
     assert worker.returncode == 0
     # The libraries' loggers kept their folders in the jobs' own: a studio trains many jobs,
     # and a folder left in /tmp by each one adds up.
     assert not [p.name for p in scratch.iterdir() if p.name.startswith(("SB3-", "imitation-"))]
-
-    # Each kind of policy evaluates again from its stored file (BC's is a policy file,
-    # which torch's weights-only loading refuses without the types it holds).
-    evals = {}
-    for algo, job_id in jobs.items():
-        policy_id = api.get(f"/api/jobs/{job_id}").json()["policy_id"]
-        body = {"kind": "eval", "policy_id": policy_id, "config": {"eval": TINY["eval"]}}
-        evals[algo] = api.post("/api/jobs", json=body).json()["id"]
-    worker = start_worker("--exit-when-idle")
-    for algo, job_id in evals.items():
-        job = wait_for_job(api, job_id, finished)
-        assert job["status"] == "succeeded", (algo, job["error"])
-    worker.wait(timeout=60)
 
 
 @pytest.mark.both_databases
