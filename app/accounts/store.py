@@ -20,6 +20,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, select
 
 import app.accounts.passwords as passwords
+from app.accounts.lifetimes import SESSION_DAYS, SIGN_IN_LINK_MINUTES, TOKEN_MAX_DAYS
 from app.accounts.principal import Principal, Role, Via
 from app.accounts.sign_in_limits import SignInLimiter
 from app.accounts.signing import sign, unsign
@@ -31,10 +32,6 @@ from app.models import utc_now
 SECRET_BYTES = 32
 TOKEN_PREFIX = "dolly_"
 """API tokens start with this, so that a leaked one is easy to recognise (and to scan for)."""
-SESSION_DAYS = 30.0
-SIGN_IN_LINK_MINUTES = 15.0
-TOKEN_DEFAULT_DAYS = 90
-TOKEN_MAX_DAYS = 3650
 LAST_USED_RESOLUTION = timedelta(minutes=1)
 """A token's `last_used_at` is written at most this often (not on every request)."""
 LOCAL_USER = "local"

@@ -10,10 +10,13 @@ from __future__ import annotations
 import argparse
 import getpass
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from app.accounts import TOKEN_DEFAULT_DAYS, AccountStore, Role
+from app.accounts import TOKEN_DEFAULT_DAYS, Role
 from app.core.config import WILDCARD_BINDS, Settings
+
+if TYPE_CHECKING:  # the store imports the database: loaded when a command runs, not for --help
+    from app.accounts import AccountStore
 
 
 def studio_url(settings: Settings) -> str:
