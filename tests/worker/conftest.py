@@ -4,10 +4,13 @@ API on it, and real `dolly worker` processes on the same data folder and databas
 
 from __future__ import annotations
 
+import json
 import os
+import signal
 import subprocess
 import time
 from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,6 +150,51 @@ def wait_for_job(api: LoopbackClient, job_id: int, done: Callable[[dict], bool],
 
 def finished(job: dict) -> bool:
     return job["status"] in ("succeeded", "failed", "cancelled")
+
+
+RESUMABLE = {
+    "checkpoint_every": 512,
+    # One minibatch of the whole rollout (4 envs x 128 steps), one epoch: the update is a
+    # few milliseconds, so a stop is noticed at the next env step, however busy the machine.
+    "ppo": {"n_steps": 128, "n_epochs": 1, "batch_size": 512},
+    # No scoring along the way (each is ~1,500 policy steps); tests/worker/test_selection.py
+    # resumes the choice from a checkpoint.
+    "selection": {"every": None},
+}
+"""A PPO job's config (over TINY) for the tests of stops and faults mid-run: a checkpoint
+every rollout (of 512 steps); what they assert is resuming, not learning."""
+
+
+@contextmanager
+def frozen(process: subprocess.Popen[str]) -> Iterator[None]:
+    """The process stopped where it is (SIGSTOP) inside the block, then let go on: a fault
+    caused inside (the database stopped) meets its job mid-run, however fast it trains."""
+    process.send_signal(signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        process.send_signal(signal.SIGCONT)
+
+
+def wait_for_checkpoint(library: DemoLibrary, job_id: int, steps: int, timeout_s: float = 600.0) -> int:
+    """Until the job's newest whole checkpoint holds at least `steps`; returns its step count.
+    Read from the worker's folder (`state.json`, written last) every 20 ms rather than
+    through the API's progress, so that a test kills or freezes the worker right after
+    that checkpoint, with the rest of the run still ahead, whatever the machine's speed."""
+    from worker.context import CHECKPOINT_STATE
+
+    state = library.data / "jobs" / f"job-{job_id:06d}" / "checkpoint" / CHECKPOINT_STATE
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            done = int(json.loads(state.read_text())["timesteps"])
+        except FileNotFoundError:
+            done = 0
+        if done >= steps:
+            return done
+        if time.monotonic() > deadline:
+            raise AssertionError(f"job {job_id} wrote no checkpoint of {steps} steps (newest: {done})")
+        time.sleep(0.02)
 
 
 class PaperDemos(Mapping[str, list]):

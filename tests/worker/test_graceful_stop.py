@@ -2,7 +2,12 @@
 database up, the job it held goes back to the queue; with the database away, the job
 stays running with a stale heartbeat, and once the database is back a fresh worker
 queues it again and resumes it from its checkpoint. Real `dolly worker` processes, real
-signals, a real PostgreSQL server stopped under them (tests/postgres.py)."""
+signals, a real PostgreSQL server stopped under them (tests/postgres.py).
+
+The jobs are tiny PPO runs with a checkpoint every rollout (RESUMABLE). Each test acts
+on a condition, never after a fixed time: a checkpoint in the worker's folder, a line of
+its output; the one timing asserted is the 10 s bound, on workers at the default
+priority (`TIMED`)."""
 
 from __future__ import annotations
 
@@ -22,16 +27,23 @@ from app.models import JobKind
 from app.studio import Studio
 from tests.postgres import PostgresServer
 from tests.test_graceful_stop import STOP_WITHIN_S, Output, sigterm_and_time
-from tests.worker.conftest import finished, wait_for_job
+from tests.worker.conftest import RESUMABLE, finished, frozen, wait_for_checkpoint, wait_for_job
 from tests.worker.test_jobs import request
 from worker.runner import STOP_DEADLINE_EXIT_STATUS
 
-CHECKPOINTED = 4_096
-"""Steps after which a job of `_long_ppo` has written a checkpoint (every 2,048)."""
+CHECKPOINTED = 512
+"""The checkpoint (the first: RESUMABLE writes one every 512 steps) a test waits for
+before it stops the worker; the job has three rollouts more to go."""
+
+
+TIMED = ("--nice", "0")
+"""A worker whose stop is timed runs at the default priority, not the worker's 10: at 10,
+beside a busy process per core (the suite's other tests, a neighbour's build) it gets a
+tenth of a core, and the 10 s would time the neighbours rather than the stop."""
 
 
 def _long_ppo(api, versions: dict) -> dict:
-    return api.post("/api/jobs", json=request("ppo", versions, steps=16_384, checkpoint_every=2048)).json()
+    return api.post("/api/jobs", json=request("ppo", versions, steps=2048, **RESUMABLE)).json()
 
 
 def _messages(api, job_id: int) -> list[str]:
@@ -43,16 +55,16 @@ def _finishes_on_a_fresh_worker(api, start_worker, job_id: int) -> None:
     done = wait_for_job(api, job_id, finished)
     assert done["status"] == "succeeded" and done["attempts"] == 2 and done["worker_id"] == "fresh", done
     resumed = [line for line in _messages(api, job_id) if "resumed from the checkpoint" in line]
-    assert resumed and int(resumed[0].split(" at ")[1].split()[0]) >= 2048, resumed
+    assert resumed and int(resumed[0].split(" at ")[1].split()[0]) >= CHECKPOINTED, resumed
 
 
 @pytest.mark.slow
 @pytest.mark.both_databases
 def test_sigterm_puts_the_running_job_back_in_the_queue(api, library, start_worker):
     job = _long_ppo(api, library.versions)
-    worker = start_worker("--name", "leaving")
+    worker = start_worker("--name", "leaving", *TIMED)
     output = Output(worker)
-    wait_for_job(api, job["id"], lambda j: j["timesteps_done"] >= CHECKPOINTED)
+    wait_for_checkpoint(library, job["id"], CHECKPOINTED)
 
     sigterm_and_time(worker, output)
     assert worker.returncode == 0, output.text
@@ -66,13 +78,16 @@ def test_sigterm_puts_the_running_job_back_in_the_queue(api, library, start_work
 @pytest.mark.parametrize("backend", ["postgresql"], indirect=True)
 def test_sigterm_stops_a_worker_mid_job_while_postgresql_is_down(api, library, start_worker, postgres_server):
     job = _long_ppo(api, library.versions)
-    worker = start_worker("--name", "stranded")
+    worker = start_worker("--name", "stranded", *TIMED)
     output = Output(worker)
-    wait_for_job(api, job["id"], lambda j: j["timesteps_done"] >= CHECKPOINTED)
+    wait_for_checkpoint(library, job["id"], CHECKPOINTED)
 
-    postgres_server.stop()
+    with frozen(worker):
+        postgres_server.stop()
     try:
-        output.wait_for("database unreachable, retrying")  # the worker waits for it to come back
+        # The job's own call waits for the database to come back (the heartbeat's may say
+        # so first): the stop then meets the job mid-run, not whatever it computes.
+        output.wait_for("JobQueue.report: database unreachable, retrying")
         sigterm_and_time(worker, output)
     finally:
         postgres_server.start()
@@ -85,7 +100,7 @@ def test_sigterm_stops_a_worker_mid_job_while_postgresql_is_down(api, library, s
 
 @pytest.mark.parametrize("backend", ["postgresql"], indirect=True)
 def test_sigterm_stops_an_idle_worker_while_postgresql_is_down(library, start_worker, postgres_server):
-    worker = start_worker("--name", "idle")
+    worker = start_worker("--name", "idle", *TIMED)
     output = Output(worker)
     output.wait_for("waiting for jobs")
 
@@ -103,7 +118,7 @@ def test_sigterm_ends_an_evaluation_after_its_episode_and_queues_it_again(api, s
     """An evaluation of thousands of episodes checks for a stop after every episode."""
     body = {"kind": "eval", "task": "base", "config": {"eval": {"episodes": 5000, "per_canonical_start": 1}}}
     job = api.post("/api/jobs", json=body).json()
-    worker = start_worker("--name", "evaluating")
+    worker = start_worker("--name", "evaluating", *TIMED)
     output = Output(worker)
     output.wait_for(f"job {job['id']}: eval")
 
@@ -126,9 +141,9 @@ def test_a_worker_blocked_on_a_locked_sqlite_database_still_stops_in_time(api, l
     handler. The stop deadline is armed from a thread of its own all the same: the worker
     exits in time, leaving its job running, and a fresh worker resumes it afterwards."""
     job = _long_ppo(api, library.versions)
-    worker = start_worker("--name", "blocked")
+    worker = start_worker("--name", "blocked", *TIMED)
     output = Output(worker)
-    wait_for_job(api, job["id"], lambda j: j["timesteps_done"] >= CHECKPOINTED)
+    wait_for_checkpoint(library, job["id"], CHECKPOINTED)
 
     lock = sqlite3.connect(library.data / "studio.db", isolation_level=None)
     try:

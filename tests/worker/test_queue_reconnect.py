@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -42,14 +43,17 @@ def test_a_call_made_while_postgresql_is_down_completes_once_it_is_back(
 ) -> None:
     queue, job_id = running_job
     postgres_server.stop()
-    comeback = threading.Timer(2.0, postgres_server.start)
-    comeback.start()
+    call = threading.Thread(target=queue.report, args=(job_id, 2048, 0.5, {"mean_return": 1.5}))
     try:
         with caplog.at_level(logging.WARNING, logger="dolly.db"):
-            queue.report(job_id, 2048, 0.5, {"mean_return": 1.5})  # waits out the outage
+            call.start()
+            while "report: database unreachable, retrying" not in caplog.text:  # it waits out the outage
+                assert call.is_alive(), caplog.text
+                time.sleep(0.05)
     finally:
-        comeback.join()
-    assert "report: database unreachable, retrying" in caplog.text
+        postgres_server.start()
+    call.join(timeout=60)
+    assert not call.is_alive()
     job = queue.get(job_id)
     assert job.timesteps_done == 2048 and job.progress == 0.5
     assert [(m.timesteps, m.values) for m in queue.metrics(job_id)] == [(2048, {"mean_return": 1.5})]
@@ -60,17 +64,25 @@ def test_past_the_deadline_the_call_fails_with_a_disconnect_and_nothing_is_writt
 ) -> None:
     queue, job_id = running_job
     postgres_studio.settings.database_reconnect_s = 1.0
-    postgres_server.stop()
-    # Back after 10 s: a call that ignored the 1 s deadline (the fixture's is 30 s) would
-    # see the server again and succeed, and the test would fail.
-    comeback = threading.Timer(10.0, postgres_server.start)
-    comeback.start()
-    try:
-        with pytest.raises(OperationalError) as raised:
+    raised: list[BaseException] = []
+
+    def report() -> None:
+        try:
             queue.report(job_id, 4096, 0.9, {"mean_return": 2.0})
+        except Exception as error:
+            raised.append(error)
+
+    postgres_server.stop()
+    call = threading.Thread(target=report)
+    try:
+        call.start()
+        # A call that ignored its 1 s deadline would still be retrying on the fixture's 30 s.
+        call.join(timeout=20)
+        assert not call.is_alive(), "the call is still retrying past its deadline"
     finally:
-        comeback.join()
-    assert is_disconnect(raised.value)  # what the worker's loop recognises and waits out
+        postgres_server.start()
+    assert len(raised) == 1 and isinstance(raised[0], OperationalError), raised
+    assert is_disconnect(raised[0])  # what the worker's loop recognises and waits out
     assert queue.get(job_id).timesteps_done == 0 and queue.metrics(job_id) == []
     queue.report(job_id, 4096, 0.9, {"mean_return": 2.0})  # the same queue works again at once
     assert queue.get(job_id).timesteps_done == 4096
