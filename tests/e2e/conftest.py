@@ -169,11 +169,11 @@ def studio_up(tmp_path_factory) -> Iterator[Studio]:
     stop_studio(process)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[object]:
-    """One Chromium per test process (pytest-xdist's worker), shared by its browser files:
-    starting it takes seconds, and each test's page has a context of its own (cookies,
-    storage, init scripts), so no test sees another's."""
+    """One Chromium per browser file. Not one per test process: Playwright's sync API keeps
+    its event loop marked running in the main thread while it is open, so a later file in
+    the same process that calls `asyncio.run` (the takeover tests do) would fail."""
     from playwright.sync_api import expect, sync_playwright
 
     expect.set_options(timeout=PATIENCE_MS)

@@ -88,6 +88,9 @@ def run_for(loop: ControlLoop, steps: int) -> None:
 
 def test_the_operator_drives_from_the_next_step_ramped_and_clamped_and_release_hands_back(loop_on_twin):
     loop, messages, hooks = loop_on_twin
+    # The takeover's clock stands still: one held message keeps the operator driving however
+    # slowly a busy machine runs the 30 steps (staleness has its own test below).
+    loop.takeover.clock = FakeClock()
     hooks[10] = lambda: loop.takeover.offer(Takeover(run_id=9, held=True, action=[1.0, 0.0]))
     hooks[40] = lambda: loop.takeover.offer(Takeover(run_id=9, held=False))
     run_for(loop, 60)
