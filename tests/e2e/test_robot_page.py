@@ -60,7 +60,8 @@ def register_policy(data_dir: Path, task: str = "base", metrics: dict[str, Any] 
 
 @pytest.fixture
 def agent_of(tmp_path) -> Iterator:
-    """Start `dolly agent` for a robot; stopped (Ctrl-C) at the end of the test."""
+    """Start `dolly agent` for a robot; stopped with SIGTERM at the end of the test, the stop
+    tests/test_graceful_stop.py bounds (a SIGINT sat out the whole 20 s wait here)."""
     processes: list[subprocess.Popen[str]] = []
 
     def start(studio, token: str, name: str, deadline_ms: int = 5000) -> subprocess.Popen[str]:
@@ -82,7 +83,7 @@ def agent_of(tmp_path) -> Iterator:
     yield start
     for process in processes:
         if process.poll() is None:
-            process.send_signal(signal.SIGINT)
+            process.send_signal(signal.SIGTERM)
             try:
                 process.wait(timeout=20)
             except subprocess.TimeoutExpired:
