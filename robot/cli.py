@@ -339,7 +339,11 @@ def _run_agent(args: argparse.Namespace) -> int:
         deadline_s=None if args.deadline_ms is None else args.deadline_ms / 1000,
     )
     agent = Agent(backend, AgentOptions(args.studio, token, args.name, state_dir, limits=limits))
-    signal.signal(signal.SIGTERM, lambda *_: agent.shutdown())
+    # Ctrl-C stops it the way SIGTERM does, by handler rather than by KeyboardInterrupt: a
+    # process started in the background (or by a test runner) inherits SIGINT ignored, and
+    # Python installs no KeyboardInterrupt for it then.
+    for stop in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(stop, lambda *_: agent.shutdown())
     print(f"dolly agent {args.name} ({args.backend}, nice {current_nice()}) connecting to {args.studio}", flush=True)
     try:
         agent.run_forever()

@@ -66,11 +66,13 @@ class Output:
                 raise AssertionError(f"no line with {text!r}; the output:\n{''.join(self.lines)}")
 
 
-def sigterm_and_time(process: subprocess.Popen[str], output: Output | None = None) -> float:
-    """SIGTERM `process`, require it gone within STOP_WITHIN_S; returns how long it took.
-    With its `output`, a failure shows what the process said."""
+def sigterm_and_time(
+    process: subprocess.Popen[str], output: Output | None = None, stop: signal.Signals = signal.SIGTERM
+) -> float:
+    """SIGTERM (or `stop`) `process`, require it gone within STOP_WITHIN_S; returns how long
+    it took. With its `output`, a failure shows what the process said."""
     sent = time.monotonic()
-    process.send_signal(signal.SIGTERM)
+    process.send_signal(stop)
     try:
         process.wait(timeout=STOP_WITHIN_S)
     except subprocess.TimeoutExpired:
@@ -83,13 +85,20 @@ def sigterm_and_time(process: subprocess.Popen[str], output: Output | None = Non
     return took
 
 
-def start_dolly(*args: str, **env: str) -> tuple[subprocess.Popen[str], Output]:
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def start_dolly(*args: str, ignore_sigint: bool = False, **env: str) -> tuple[subprocess.Popen[str], Output]:
+    """`dolly ARGS` with its output read as it comes; `ignore_sigint` starts it the way a
+    shell starts a background job (SIGINT ignored, so no KeyboardInterrupt)."""
     process = subprocess.Popen(
         [DOLLY, *args],
         env={**os.environ, **env},
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        preexec_fn=_ignore_sigint if ignore_sigint else None,
     )
     return process, Output(process)
 
@@ -169,14 +178,17 @@ def children_priorities(pid: int) -> dict[str, set[int]]:
     return found
 
 
-def test_dolly_agent_stops_on_sigterm_while_the_studio_is_down(tmp_path: Path, processes: list) -> None:
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
+def test_dolly_agent_stops_on_sigterm_while_the_studio_is_down(tmp_path: Path, processes: list, stop) -> None:
+    """Ctrl-C too, even started with SIGINT ignored (as a shell's background job is)."""
     studio = f"http://127.0.0.1:{free_port()}"  # nothing listens there
     agent, output = start_dolly(
-        "agent", "--studio", studio, "--name", "bot", "--token", "t", "--state-dir", str(tmp_path / "agent")
-    )
+        "agent", "--studio", studio, "--name", "bot", "--token", "t", "--state-dir", str(tmp_path / "agent"),
+        ignore_sigint=True,
+    )  # fmt: skip
     processes.append(agent)
     output.wait_for("retrying in")  # in its reconnect backoff
-    sigterm_and_time(agent)
+    sigterm_and_time(agent, output, stop)
     assert agent.returncode == 0, output.text
 
 
