@@ -44,12 +44,19 @@ SQLITE_FILES = ("studio.db", "studio.db-wal", "studio.db-shm")
 
 
 def record_expert(
-    task: str, seed: int, start: str = "P3", operator: str = "steady", max_steps: int | None = None
+    task: str,
+    seed: int,
+    start: str = "P3",
+    operator: str = "steady",
+    max_steps: int | None = None,
+    shot: str | None = None,
 ) -> Demonstration:
-    """One scripted-expert take as a Demonstration (what the recorder would produce)."""
-    env = DollyInEnv(task=task, max_steps=max_steps)
+    """One scripted-expert take as a Demonstration (what the recorder would produce); of
+    `shot` when given (its name goes in the meta), else the dolly-in."""
+    env = DollyInEnv(task=task, max_steps=max_steps, **({"shot": shot} if shot else {}))
+    expert = ScriptedExpert(task, operator, seed=seed, **({"shot": shot} if shot else {}))
     try:
-        result, trace = run_episode(env, ScriptedExpert(task, operator, seed=seed), seed=seed, start=start)
+        result, trace = run_episode(env, expert, seed=seed, start=start)
     finally:
         env.close()
     steps = len(trace.actions)
@@ -66,6 +73,7 @@ def record_expert(
             "start": start,
             "operator": operator,
             "operator_input_fields": list(ACTION_FIELDS[task]),
+            **({"shot": shot} if shot else {}),
         },
     )
 

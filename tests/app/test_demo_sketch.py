@@ -9,30 +9,13 @@ import numpy as np
 import pytest
 
 from app.library.demo_files import Demonstration
-from robot.envs.dolly_in import DollyInEnv
-from robot.evaluation import run_episode
-from robot.expert import ScriptedExpert
+from tests.app.conftest import record_expert
 
 
 @pytest.fixture(scope="module")
 def follow_take() -> Demonstration:
     """A short follow: the subject walks while the expert keeps it framed."""
-    env = DollyInEnv(task="base", shot="follow", max_steps=60)
-    try:
-        result, trace = run_episode(env, ScriptedExpert("base", "steady", seed=0, shot="follow"), seed=0, start="P3")
-    finally:
-        env.close()
-    steps = len(trace.actions)
-    return Demonstration(
-        obs=np.array(trace.observations),
-        acts=np.array(trace.actions),
-        rews=np.array(trace.rewards),
-        infos=trace.infos[1:],
-        terminal=result.outcome != "timeout",
-        timestamps=np.arange(steps + 1) / 30.0,
-        operator_input=np.array(trace.actions),
-        meta={"task": "base", "start": "P3", "shot": "follow"},
-    )
+    return record_expert("base", seed=0, max_steps=60, shot="follow")
 
 
 def test_a_follow_s_series_has_the_subject_s_walk(client, studio, follow_take):
